@@ -1,0 +1,1 @@
+"""The filter framework: filter base class, parameters, chains from YAML, plugin discovery."""

@@ -1,0 +1,1 @@
+"""Robot-centric probabilistic elevation mapping (ANYbotics/elevation_mapping's method)."""

@@ -1,0 +1,1 @@
+"""The ``gridmap`` command line: click commands that parse options, call the library, report."""
