@@ -1,0 +1,362 @@
+"""sensor_msgs/PointCloud2 ↔ numpy, for any field layout, without a per-point Python loop.
+
+Decoding builds one numpy structured dtype from the message's PointField list (offsets, types,
+counts, byte order, ``point_step`` as item size) and views the data buffer through it with the
+row stride ``row_step``; padding, odd and unaligned point steps, big-endian data and organized
+clouds all come out of the same view. Colours follow PCL: ``rgb``/``rgba`` hold 0x(AA)RRGGBB in
+the bit pattern of a float32 (or a uint32); separate ``r``/``g``/``b`` fields are packed the
+same way.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, DTypeLike
+
+from gridmap.errors import MessageConversionError
+from gridmap.io.typestore import make_header, time_to_ns
+
+logger = logging.getLogger(__name__)
+
+#: sensor_msgs/PointField datatype constant -> numpy type (without byte order).
+POINTFIELD_DTYPES: dict[int, str] = {
+    1: "i1",
+    2: "u1",
+    3: "i2",
+    4: "u2",
+    5: "i4",
+    6: "u4",
+    7: "f4",
+    8: "f8",
+}
+_DTYPE_TO_POINTFIELD = {np.dtype(v).str[1:]: k for k, v in POINTFIELD_DTYPES.items()}
+_COLOR_FIELDS = ("rgb", "rgba")
+_XYZ = ("x", "y", "z")
+
+
+@dataclass
+class PointCloud:
+    """Points decoded from a PointCloud2 (or a PCD / PLY file).
+
+    Attributes:
+        xyz: (N, 3) float32 or float64 coordinates in ``frame_id``.
+        colors: (N,) uint32 packed 0xRRGGBB, or None when the cloud has no colour.
+        fields: the other fields by name, each an (N,) array (or (N, count) for count > 1).
+        frame_id: frame of the coordinates.
+        stamp: time of the cloud [ns].
+        index: (N,) flat index of each kept point in the original cloud (row-major over
+            height × width), so organized clouds can be mapped back to their pixels.
+        height, width: the original cloud's shape (height 1 for unorganized clouds).
+    """
+
+    xyz: np.ndarray
+    colors: np.ndarray | None = None
+    fields: dict[str, np.ndarray] = field(default_factory=dict)
+    frame_id: str = ""
+    stamp: int = 0
+    index: np.ndarray | None = None
+    height: int = 1
+    width: int = 0
+
+    def __len__(self) -> int:
+        return int(self.xyz.shape[0])
+
+    @property
+    def rgb(self) -> np.ndarray | None:
+        """Colours as an (N, 3) uint8 array, or None."""
+        if self.colors is None:
+            return None
+        return unpack_rgb(self.colors)
+
+
+def unpack_rgb(colors: ArrayLike) -> np.ndarray:
+    """Packed 0xRRGGBB uint32 values → (N, 3) uint8 array."""
+    packed = np.asarray(colors, dtype=np.uint32)
+    return np.stack([(packed >> 16) & 0xFF, (packed >> 8) & 0xFF, packed & 0xFF], axis=-1).astype(
+        np.uint8
+    )
+
+
+def pack_rgb(rgb: ArrayLike) -> np.ndarray:
+    """(N, 3) uint8 (or 0..255 integers) → packed 0xRRGGBB uint32 values."""
+    values = np.asarray(rgb).astype(np.uint32)
+    return (values[..., 0] << 16) | (values[..., 1] << 8) | values[..., 2]
+
+
+def pointcloud2_dtype(msg: Any) -> np.dtype:
+    """The numpy structured dtype of one point of ``msg`` (item size = ``point_step``).
+
+    Colour fields (``rgb``, ``rgba``) are typed as unsigned integers of their size so their bit
+    pattern survives. Fields with an unknown datatype, an empty or repeated name, or that do not
+    fit inside ``point_step`` are left out with a warning.
+    """
+    order = ">" if msg.is_bigendian else "<"
+    names: list[str] = []
+    formats: list[Any] = []
+    offsets: list[int] = []
+    for pf in msg.fields:
+        base = POINTFIELD_DTYPES.get(int(pf.datatype))
+        if base is None:
+            logger.warning(
+                "PointCloud2 field %r has unknown datatype %s; ignored", pf.name, pf.datatype
+            )
+            continue
+        if not pf.name or pf.name in names:
+            continue
+        if pf.name in _COLOR_FIELDS and base in ("f4", "i4"):
+            base = "u4"
+        count = max(int(pf.count), 1)
+        fmt = np.dtype(order + base) if count == 1 else np.dtype((order + base, (count,)))
+        if int(pf.offset) + fmt.itemsize > int(msg.point_step):
+            logger.warning(
+                "PointCloud2 field %r (offset %d) exceeds point_step %d; ignored",
+                pf.name,
+                pf.offset,
+                msg.point_step,
+            )
+            continue
+        names.append(pf.name)
+        formats.append(fmt)
+        offsets.append(int(pf.offset))
+    return np.dtype(
+        {"names": names, "formats": formats, "offsets": offsets, "itemsize": int(msg.point_step)}
+    )
+
+
+def pointcloud2_view(msg: Any) -> np.ndarray:
+    """A (height, width) structured array viewing ``msg.data`` (no copy where possible)."""
+    height, width = int(msg.height), int(msg.width)
+    point_step, row_step = int(msg.point_step), int(msg.row_step)
+    dtype = pointcloud2_dtype(msg)
+    data = np.asarray(msg.data, dtype=np.uint8)
+    if height == 0 or width == 0:
+        return np.zeros((height, width), dtype=dtype)
+    if point_step <= 0:
+        raise MessageConversionError(f"PointCloud2 has point_step {point_step}")
+    if row_step < width * point_step:
+        if height == 1:
+            row_step = width * point_step
+        else:
+            raise MessageConversionError(
+                f"PointCloud2 row_step {row_step} is smaller than width × point_step "
+                f"({width} × {point_step})"
+            )
+    needed = (height - 1) * row_step + width * point_step
+    if data.size < needed:
+        raise MessageConversionError(
+            f"PointCloud2 data has {data.size} bytes, its {height}×{width} points need {needed}"
+        )
+    return np.ndarray(
+        shape=(height, width), dtype=dtype, buffer=data, offset=0, strides=(row_step, point_step)
+    )
+
+
+def pointcloud2_to_array(
+    msg: Any,
+    *,
+    dtype: DTypeLike | None = np.float32,
+    remove_nans: bool = True,
+    remove_zeros: bool = True,
+    fields: list[str] | None = None,
+) -> PointCloud:
+    """Decode a sensor_msgs/PointCloud2 message object into a :class:`PointCloud`.
+
+    Args:
+        msg: the message (any rosbags typestore, ROS 1 or ROS 2).
+        dtype: dtype of ``xyz``; None keeps the field type of x.
+        remove_nans: drop points whose x, y or z is not finite.
+        remove_zeros: drop points at exactly (0, 0, 0): lidars such as Ouster write those for
+            "no return" instead of NaN; a real return at the sensor origin cannot occur.
+        fields: the extra fields to return (default: every field but x, y, z and colour).
+
+    Raises:
+        MessageConversionError: x, y or z is missing, or the data is shorter than the layout.
+    """
+    present = [pf.name for pf in msg.fields]
+    missing = [name for name in _XYZ if name not in present]
+    if missing:
+        raise MessageConversionError(
+            f"PointCloud2 has no field {', '.join(missing)} "
+            f"(fields: {', '.join(present) or 'none'})"
+        )
+    view = pointcloud2_view(msg).reshape(-1)
+    names = view.dtype.names or ()
+    missing = [name for name in _XYZ if name not in names]
+    if missing:
+        raise MessageConversionError(f"PointCloud2 field {', '.join(missing)} is unusable")
+    out_dtype = np.dtype(dtype) if dtype is not None else view.dtype["x"].newbyteorder("=")
+    xyz = np.empty((view.shape[0], 3), dtype=out_dtype)
+    for column, name in enumerate(_XYZ):
+        xyz[:, column] = view[name]
+
+    keep = np.ones(view.shape[0], dtype=bool)
+    if remove_nans:
+        keep &= np.isfinite(xyz).all(axis=1)
+    if remove_zeros:
+        keep &= (xyz != 0).any(axis=1)
+    all_kept = bool(keep.all())
+    index = np.flatnonzero(keep) if not all_kept else np.arange(view.shape[0])
+    if not all_kept:
+        xyz = xyz[keep]
+        view = view[keep]
+
+    colors, color_sources = _colors(view, names)
+    wanted = (
+        fields
+        if fields is not None
+        else [n for n in names if n not in _XYZ and n not in color_sources]
+    )
+    extra: dict[str, np.ndarray] = {}
+    for name in wanted:
+        if name not in names:
+            raise MessageConversionError(
+                f"PointCloud2 has no field {name} (fields: {', '.join(present)})"
+            )
+        values = view[name]
+        extra[name] = np.ascontiguousarray(values, dtype=values.dtype.newbyteorder("="))
+    return PointCloud(
+        xyz=xyz,
+        colors=colors,
+        fields=extra,
+        frame_id=str(msg.header.frame_id),
+        stamp=time_to_ns(msg.header.stamp),
+        index=index,
+        height=int(msg.height),
+        width=int(msg.width),
+    )
+
+
+def _colors(view: np.ndarray, names: tuple[str, ...]) -> tuple[np.ndarray | None, tuple[str, ...]]:
+    for name in _COLOR_FIELDS:
+        if name in names and view.dtype[name].shape == ():
+            packed = view[name].astype(np.uint32)
+            return packed & np.uint32(0xFFFFFF), (name,)
+    if all(c in names for c in "rgb"):
+        channels = [_channel_to_uint8(view[c]) for c in "rgb"]
+        return pack_rgb(np.stack(channels, axis=-1)), ("r", "g", "b")
+    return None, ()
+
+
+def _channel_to_uint8(values: np.ndarray) -> np.ndarray:
+    if values.dtype.kind == "f":
+        finite = values[np.isfinite(values)]
+        scale = 255.0 if finite.size and float(finite.max()) <= 1.0 else 1.0
+        values = np.nan_to_num(values * scale)
+    return np.clip(values, 0, 255).astype(np.uint8)
+
+
+def array_to_pointcloud2(
+    store: Any,
+    points: ArrayLike,
+    *,
+    frame_id: str = "",
+    stamp: int = 0,
+    colors: ArrayLike | None = None,
+    fields: Mapping[str, ArrayLike] | None = None,
+    dtype: DTypeLike = np.float32,
+    big_endian: bool = False,
+    point_step: int | None = None,
+    color_field: str = "rgb",
+) -> Any:
+    """Encode points into a sensor_msgs/msg/PointCloud2 object of the typestore ``store``.
+
+    Args:
+        store: a rosbags Typestore (ROS 1 or ROS 2; see :func:`gridmap.io.typestore.get_typestore`).
+        points: (N, 3) unorganized or (H, W, 3) organized coordinates.
+        frame_id, stamp: header frame and time [ns].
+        colors: (N,) packed 0xRRGGBB integers or (N, 3) uint8; written as a float32 ``rgb``
+            field (PCL convention) named ``color_field``.
+        fields: more per-point fields, name → (N,) array; the array's dtype is kept when
+            PointField has it (int8…uint32, float32, float64; bool becomes uint8, other types
+            float32).
+        dtype: float32 or float64 for x, y, z.
+        big_endian: write big-endian data (``is_bigendian`` true).
+        point_step: bytes per point; larger than the packed size adds trailing padding.
+
+    Fields are packed in the order x, y, z, colour, then ``fields``, without alignment padding.
+    """
+    xyz = np.asarray(points)
+    if xyz.ndim == 3 and xyz.shape[-1] == 3:
+        height, width = xyz.shape[:2]
+    elif xyz.ndim == 2 and xyz.shape[1] == 3:
+        height, width = 1, xyz.shape[0]
+    else:
+        raise ValueError(f"points must have shape (N, 3) or (H, W, 3), not {xyz.shape}")
+    count = height * width
+    xyz = xyz.reshape(count, 3)
+    coord = np.dtype(dtype)
+    if coord not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise ValueError(f"dtype must be float32 or float64, not {coord}")
+    order = ">" if big_endian else "<"
+
+    columns: list[tuple[str, np.ndarray, np.dtype]] = [
+        (name, xyz[:, i], np.dtype(order + coord.str[1:])) for i, name in enumerate(_XYZ)
+    ]
+    if colors is not None:
+        packed = np.asarray(colors)
+        if packed.ndim >= 2 and packed.shape[-1] == 3:
+            packed = pack_rgb(packed.reshape(-1, 3))
+        packed = packed.reshape(-1).astype(np.uint32)
+        _check_length(color_field, packed, count)
+        columns.append((color_field, packed, np.dtype(order + "u4")))
+    for name, values in (fields or {}).items():
+        array = np.asarray(values)
+        if array.dtype == np.bool_:
+            array = array.astype(np.uint8)
+        array = array.reshape(-1)
+        _check_length(name, array, count)
+        base = array.dtype.str[1:]
+        if base not in _DTYPE_TO_POINTFIELD:
+            base = "f4"
+        columns.append((name, array, np.dtype(order + base)))
+
+    offsets = np.cumsum([0] + [c[2].itemsize for c in columns])
+    packed_size = int(offsets[-1])
+    step = packed_size if point_step is None else int(point_step)
+    if step < packed_size:
+        raise ValueError(
+            f"point_step {step} is smaller than the packed fields ({packed_size} bytes)"
+        )
+    record = np.dtype(
+        {
+            "names": [c[0] for c in columns],
+            "formats": [c[2] for c in columns],
+            "offsets": [int(o) for o in offsets[:-1]],
+            "itemsize": step,
+        }
+    )
+    buffer = np.zeros(count, dtype=record)
+    for name, values, _ in columns:
+        buffer[name] = values
+
+    types = store.types
+    point_field = types["sensor_msgs/msg/PointField"]
+    pointfields = []
+    for (name, _, fdtype), offset in zip(columns, offsets[:-1], strict=False):
+        datatype = (
+            7
+            if name == color_field and colors is not None
+            else _DTYPE_TO_POINTFIELD[fdtype.str[1:]]
+        )
+        pointfields.append(point_field(name=name, offset=int(offset), datatype=datatype, count=1))
+    return types["sensor_msgs/msg/PointCloud2"](
+        header=make_header(store, stamp, frame_id),
+        height=height,
+        width=width,
+        fields=pointfields,
+        is_bigendian=big_endian,
+        point_step=step,
+        row_step=step * width,
+        data=np.frombuffer(buffer.tobytes(), dtype=np.uint8),
+        is_dense=bool(np.isfinite(xyz).all()),
+    )
+
+
+def _check_length(name: str, values: np.ndarray, count: int) -> None:
+    if values.shape[0] != count:
+        raise ValueError(f"field {name!r} has {values.shape[0]} values for {count} points")
