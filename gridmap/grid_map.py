@@ -1,0 +1,553 @@
+"""GridMap: a multi-layer 2-D grid stored as a circular buffer, as grid_map_core's GridMap.
+
+Each layer is a float32 array of shape ``size`` in buffer order; ``start_index`` is the buffer
+cell holding the unwrapped index (0, 0), i.e. the cell at max x / max y. ``move`` only changes
+the start index and clears the rows/columns that enter the map, so it never copies layer data.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from gridmap import geometry as _g
+from gridmap.geometry import BufferRegion, Quadrant
+
+__all__ = ["BufferRegion", "GridMap", "Quadrant"]
+
+logger = logging.getLogger(__name__)
+
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def _round_half_away(value: float) -> int:
+    """C's round(): halves go away from zero (Python's round() goes to even)."""
+    return int(math.copysign(math.floor(abs(value) + 0.5), value))
+
+
+class GridMap:
+    """A grid map with named float32 layers over a common geometry (see design.md §2)."""
+
+    def __init__(self, layers: Iterable[str] = ()) -> None:
+        if isinstance(layers, str):
+            raise ValueError("layers must be a sequence of layer names, not a single string")
+        self._data: dict[str, np.ndarray] = {}
+        self._basic_layers: list[str] = []
+        self._position = (0.0, 0.0)
+        self._length = (0.0, 0.0)
+        self._resolution = 0.0
+        self._size = (0, 0)
+        self._start = (0, 0)
+        self._frame_id = ""
+        self._timestamp = 0
+        for layer in layers:
+            self._check_name(layer)
+            self._data[layer] = np.empty((0, 0), dtype=np.float32)
+
+    # ---------------------------------------------------------------------------------------
+    # geometry
+
+    def set_geometry(
+        self,
+        length: Sequence[float],
+        resolution: float,
+        position: Sequence[float] = (0.0, 0.0),
+    ) -> None:
+        """Set length (rounded to whole cells, half away from zero), resolution and position.
+
+        Resets the start index and fills every layer with NaN.
+        """
+        lx, ly = _g._positive_pair(length, "length")
+        r = _g._resolution(resolution)
+        px, py = _g._float_pair(position, "position")
+        if math.isinf(px) or math.isinf(py):
+            raise ValueError(f"position must be finite, got {position!r}")
+        n0, n1 = _round_half_away(lx / r), _round_half_away(ly / r)
+        if n0 < 1 or n1 < 1:
+            raise ValueError(f"length {tuple(length)!r} is less than half a cell at resolution {r}")
+        self._size = (n0, n1)
+        for layer in self._data:
+            self._data[layer] = np.full((n0, n1), np.nan, dtype=np.float32)
+        self._resolution = r
+        self._length = (n0 * r, n1 * r)
+        self._position = (px, py)
+        self._start = (0, 0)
+
+    @property
+    def length(self) -> np.ndarray:
+        """Side lengths (x, y) in metres (= size · resolution)."""
+        return np.array(self._length, dtype=np.float64)
+
+    @property
+    def size(self) -> np.ndarray:
+        """Number of cells (along x, along y)."""
+        return np.array(self._size, dtype=int)
+
+    @property
+    def resolution(self) -> float:
+        """Cell side length in metres."""
+        return self._resolution
+
+    @property
+    def position(self) -> np.ndarray:
+        """Centre of the map (x, y) in the map frame."""
+        return np.array(self._position, dtype=np.float64)
+
+    @property
+    def start_index(self) -> np.ndarray:
+        """Buffer index of the cell at max x / max y (the unwrapped index (0, 0))."""
+        return np.array(self._start, dtype=int)
+
+    @property
+    def frame_id(self) -> str:
+        """Frame the map is expressed in."""
+        return self._frame_id
+
+    @frame_id.setter
+    def frame_id(self, value: str) -> None:
+        if not isinstance(value, str):
+            raise ValueError(f"frame_id must be a string, got {value!r}")
+        self._frame_id = value
+
+    @property
+    def timestamp(self) -> int:
+        """Time of the map in integer nanoseconds."""
+        return self._timestamp
+
+    @timestamp.setter
+    def timestamp(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"timestamp must be an integer number of nanoseconds, got {value!r}")
+        self._timestamp = int(value)
+
+    def set_position(self, position: Sequence[float]) -> None:
+        """Set the map's position without moving the data (grid_map's setPosition)."""
+        px, py = _g._float_pair(position, "position")
+        if math.isinf(px) or math.isinf(py):
+            raise ValueError(f"position must be finite, got {position!r}")
+        self._position = (px, py)
+
+    def set_start_index(self, index: Sequence[int]) -> None:
+        """Set the buffer start index (the data is not moved)."""
+        i, j = _g._int_pair(index, "index")
+        if not (0 <= i < self._size[0] and 0 <= j < self._size[1]):
+            raise ValueError(f"index {index!r} out of range for size {self._size}")
+        self._start = (i, j)
+
+    def is_default_start_index(self) -> bool:
+        """True when the start index is (0, 0), i.e. buffer order equals unwrapped order."""
+        return self._start == (0, 0)
+
+    def convert_to_default_start_index(self) -> None:
+        """Reorder every layer into unwrapped order (in place) and reset the start index."""
+        if self.is_default_start_index():
+            return
+        s0, s1 = self._start
+        for arr in self._data.values():
+            arr[...] = np.roll(arr, (-s0, -s1), axis=(0, 1))
+        self._start = (0, 0)
+
+    # ---------------------------------------------------------------------------------------
+    # layers
+
+    @staticmethod
+    def _check_name(layer: Any) -> None:
+        if not isinstance(layer, str):
+            raise ValueError(f"layer names must be strings, got {layer!r}")
+
+    @property
+    def layers(self) -> list[str]:
+        """Layer names in insertion order."""
+        return list(self._data)
+
+    @property
+    def basic_layers(self) -> list[str]:
+        """Layers that must all be finite for a cell to be valid."""
+        return list(self._basic_layers)
+
+    def set_basic_layers(self, names: Iterable[str]) -> None:
+        """Set the basic layers (they need not exist yet, as in grid_map)."""
+        if isinstance(names, str):
+            raise ValueError("names must be a sequence of layer names, not a single string")
+        names = list(names)
+        for name in names:
+            self._check_name(name)
+        self._basic_layers = names
+
+    def add(self, layer: str, value: Any = math.nan) -> None:
+        """Add a layer filled with ``value`` (a number or an array of shape ``size``).
+
+        An existing layer is overwritten in place (its position in ``layers`` is kept and arrays
+        returned earlier by ``get`` see the new data).
+        """
+        self._check_name(layer)
+        if np.ndim(value) == 0:
+            try:
+                fill = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"value must be a number or an array, got {value!r}") from None
+            if layer in self._data:
+                self._data[layer].fill(fill)
+            else:
+                self._data[layer] = np.full(self._size, fill, dtype=np.float32)
+            return
+        arr = np.asarray(value)
+        if arr.shape != self._size:
+            raise ValueError(
+                f"value for layer '{layer}' has shape {arr.shape}, map size is {self._size}"
+            )
+        if layer in self._data:
+            self._data[layer][...] = arr
+        else:
+            self._data[layer] = np.array(arr, dtype=np.float32, order="C")
+
+    def get(self, layer: str) -> np.ndarray:
+        """The layer's float32 array in buffer order (writable, not a copy)."""
+        try:
+            return self._data[layer]
+        except KeyError:
+            raise KeyError(f"no map layer '{layer}' (layers: {list(self._data)})") from None
+        except TypeError:
+            raise KeyError(f"layer names are strings, got {layer!r}") from None
+
+    def __getitem__(self, layer: str) -> np.ndarray:
+        return self.get(layer)
+
+    def __setitem__(self, layer: str, value: Any) -> None:
+        self.add(layer, value)
+
+    def exists(self, layer: str) -> bool:
+        """True when the map has ``layer``."""
+        return isinstance(layer, str) and layer in self._data
+
+    def __contains__(self, layer: object) -> bool:
+        return isinstance(layer, str) and layer in self._data
+
+    def erase(self, layer: str) -> bool:
+        """Remove a layer (also from the basic layers); False when it did not exist."""
+        if not self.exists(layer):
+            return False
+        del self._data[layer]
+        if layer in self._basic_layers:
+            self._basic_layers.remove(layer)
+        return True
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(list(self._data))
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __repr__(self) -> str:
+        return (
+            f"GridMap(layers={self.layers}, size={self._size}, resolution={self._resolution}, "
+            f"position={self._position}, start_index={self._start}, frame_id={self._frame_id!r})"
+        )
+
+    # ---------------------------------------------------------------------------------------
+    # cell access
+
+    def _buffer_index(self, index: Sequence[int]) -> tuple[int, int]:
+        i, j = _g._int_pair(index, "index")
+        if not (0 <= i < self._size[0] and 0 <= j < self._size[1]):
+            raise IndexError(f"index {tuple(index)!r} out of range for map size {self._size}")
+        return i, j
+
+    def at(self, layer: str, index: Sequence[int]) -> float:
+        """Value of ``layer`` at buffer ``index``."""
+        arr = self.get(layer)
+        return float(arr[self._buffer_index(index)])
+
+    def _index(self, px: float, py: float) -> tuple[int, int] | None:
+        lx, ly = self._length
+        cx, cy = self._position
+        return _g._index_from_position(
+            px, py, lx, ly, cx, cy, self._resolution, *self._size, *self._start
+        )
+
+    def get_index(self, position: Sequence[float]) -> np.ndarray | None:
+        """Buffer index of the cell containing ``position``, or None when outside the map."""
+        if self._resolution == 0.0:
+            return None
+        idx = self._index(*_g._float_pair(position, "position"))
+        return None if idx is None else np.array(idx, dtype=int)
+
+    def _position_of(self, i: int, j: int) -> tuple[float, float] | None:
+        lx, ly = self._length
+        cx, cy = self._position
+        return _g._position_from_index(
+            i, j, lx, ly, cx, cy, self._resolution, *self._size, *self._start
+        )
+
+    def get_position(self, index: Sequence[int]) -> np.ndarray | None:
+        """Centre of the cell at buffer ``index``, or None when the index is out of range."""
+        p = self._position_of(*_g._int_pair(index, "index"))
+        return None if p is None else np.array(p, dtype=np.float64)
+
+    def is_inside(self, position: Sequence[float]) -> bool:
+        """True when ``position`` lies in the map (max edges inside, min edges outside)."""
+        px, py = _g._float_pair(position, "position")
+        if self._resolution == 0.0:
+            return False
+        lx, ly = self._length
+        cx, cy = self._position
+        return _g._within_map(px, py, lx, ly, cx, cy)
+
+    def _layer_names(self, layers: str | Sequence[str] | None) -> list[str]:
+        if layers is None:
+            return self._basic_layers
+        return [layers] if isinstance(layers, str) else list(layers)
+
+    def is_valid(self, index: Sequence[int], layers: str | Sequence[str] | None = None) -> bool:
+        """True when all ``layers`` (default: the basic layers) are finite at ``index``.
+
+        With no layers to check the cell is not valid, as in grid_map.
+        """
+        names = (
+            self._basic_layers
+            if layers is None
+            else [layers]
+            if isinstance(layers, str)
+            else layers
+        )
+        if not names:
+            return False
+        ij = self._buffer_index(index)
+        return all(math.isfinite(self.get(name)[ij]) for name in names)
+
+    def valid_mask(self, layers: str | Sequence[str] | None = None) -> np.ndarray:
+        """Vectorized ``is_valid`` for every cell: bool array of shape ``size`` (buffer order)."""
+        names = (
+            self._basic_layers
+            if layers is None
+            else [layers]
+            if isinstance(layers, str)
+            else layers
+        )
+        if not names:
+            return np.zeros(self._size, dtype=bool)
+        mask = np.isfinite(self.get(names[0]))
+        for name in names[1:]:
+            mask &= np.isfinite(self.get(name))
+        return mask
+
+    def get_position3(self, layer: str, index: Sequence[int]) -> np.ndarray | None:
+        """(x, y, value) of a cell, or None when the value is not finite."""
+        arr = self.get(layer)
+        i, j = self._buffer_index(index)
+        value = float(arr[i, j])
+        if not math.isfinite(value):
+            return None
+        p = self._position_of(i, j)
+        assert p is not None
+        return np.array((p[0], p[1], value), dtype=np.float64)
+
+    def get_vector(self, prefix: str, index: Sequence[int]) -> np.ndarray | None:
+        """(prefix+'x', prefix+'y', prefix+'z') at a cell, or None when one is not finite."""
+        arrays = [self.get(prefix + axis) for axis in "xyz"]
+        ij = self._buffer_index(index)
+        values = [float(a[ij]) for a in arrays]
+        if not all(math.isfinite(v) for v in values):
+            return None
+        return np.array(values, dtype=np.float64)
+
+    def get_closest_position_in_map(self, position: Sequence[float]) -> np.ndarray:
+        """``position`` if inside, else the nearest position just inside the map's edges."""
+        px, py = _g._float_pair(position, "position")
+        if self._size[0] < 1 or self._size[1] < 1:
+            return self.position
+        if self.is_inside((px, py)):
+            return np.array((px, py), dtype=np.float64)
+        cx, cy = self._position
+        hx, hy = self._length[0] * 0.5, self._length[1] * 0.5
+        max_x, min_x, max_y, min_y = cx + hx, cx - hx, cy + hy, cy - hy
+        px = max(min(px, max_x - _EPS), min_x + _EPS)
+        py = max(min(py, max_y - _EPS), min_y + _EPS)
+        return np.array((px, py), dtype=np.float64)
+
+    # ---------------------------------------------------------------------------------------
+    # vectorized access
+
+    def get_indices(self, positions: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Buffer indices of (N, 2) positions: (indices (N, 2) int, inside (N,) bool).
+
+        Rows outside the map (including NaN positions) are −1 and not inside.
+        """
+        pts = _g._as_points(positions, "positions", np.float64)
+        if self._resolution == 0.0:
+            return np.full(pts.shape, -1, dtype=np.intp), np.zeros(len(pts), dtype=bool)
+        lx, ly = self._length
+        cx, cy = self._position
+        return _g._indices_from_points(
+            pts, lx, ly, cx, cy, self._resolution, *self._size, *self._start
+        )
+
+    def get_positions(self, indices: Any) -> np.ndarray:
+        """Cell centres (N, 2) of buffer indices (N, 2); out-of-range indices → IndexError."""
+        idx = _g._as_points(indices, "indices", None)
+        if not np.issubdtype(idx.dtype, np.integer):
+            raise ValueError(f"indices must be integers, got dtype {idx.dtype}")
+        lx, ly = self._length
+        cx, cy = self._position
+        return _g._points_from_indices(
+            idx, lx, ly, cx, cy, self._resolution, *self._size, *self._start
+        )
+
+    def cell_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y) arrays of shape ``size`` with every cell centre, in buffer order."""
+        n0, n1 = self._size
+        s0, s1 = self._start
+        r = self._resolution
+        ui = (np.arange(n0) - s0) % n0
+        uj = (np.arange(n1) - s1) % n1
+        x = (self._position[0] + (0.5 * self._length[0] - 0.5 * r)) - r * ui
+        y = (self._position[1] + (0.5 * self._length[1] - 0.5 * r)) - r * uj
+        return (
+            np.broadcast_to(x[:, None], (n0, n1)).copy(),
+            np.broadcast_to(y[None, :], (n0, n1)).copy(),
+        )
+
+    def get_unwrapped(self, layer: str) -> np.ndarray:
+        """A copy of ``layer`` in unwrapped order (row i = i-th cell from the +x edge)."""
+        arr = self.get(layer)
+        if self._start == (0, 0):
+            return arr.copy()
+        return np.roll(arr, (-self._start[0], -self._start[1]), axis=(0, 1))
+
+    def set_unwrapped(self, layer: str, array: Any) -> None:
+        """Write ``array`` given in unwrapped order into ``layer`` (added if missing)."""
+        arr = np.asarray(array)
+        if arr.shape != self._size:
+            raise ValueError(f"array has shape {arr.shape}, map size is {self._size}")
+        if layer not in self._data:
+            self.add(layer)
+        self._data[layer][...] = np.roll(arr, self._start, axis=(0, 1))
+
+    def unwrapped_to_buffer(self, indices: Any) -> np.ndarray:
+        """Buffer indices of unwrapped indices (N, 2) (or a single pair)."""
+        idx = np.asarray(indices)
+        return (idx + np.array(self._start)) % np.array(self._size)
+
+    def buffer_to_unwrapped(self, indices: Any) -> np.ndarray:
+        """Unwrapped indices of buffer indices (N, 2) (or a single pair)."""
+        idx = np.asarray(indices)
+        return (idx - np.array(self._start)) % np.array(self._size)
+
+    # ---------------------------------------------------------------------------------------
+    # interpolation
+
+    def at_position(self, layer: str, position: Sequence[float], method: str = "nearest") -> float:
+        """Value at ``position``; ``method`` is nearest, linear, cubic_convolution or cubic.
+
+        Higher-order methods fall back (cubic → linear → nearest) where their stencil leaves the
+        map or meets NaN. A position outside the map raises IndexError.
+        """
+        from gridmap import interpolation
+
+        return interpolation.at_position(self, layer, position, method)
+
+    def at_positions(self, layer: str, positions: Any, method: str = "nearest") -> np.ndarray:
+        """Vectorized ``at_position`` for (N, 2) positions; NaN where outside the map."""
+        from gridmap import interpolation
+
+        return interpolation.at_positions(self, layer, positions, method)
+
+    # ---------------------------------------------------------------------------------------
+    # moving
+
+    def move(self, position: Sequence[float]) -> list[BufferRegion]:
+        """Move the map to ``position`` in whole cells, keeping the data that stays in the map.
+
+        The shift is rounded half away from zero; rows/columns entering the map are cleared to
+        NaN in all layers. Returns the cleared regions (buffer indices), [] when nothing moved.
+        """
+        px, py = _g._float_pair(position, "position")
+        if math.isinf(px) or math.isinf(py):
+            raise ValueError(f"position must be finite, got {position!r}")
+        r = self._resolution
+        if r == 0.0:
+            raise ValueError("move() needs a geometry: call set_geometry() first")
+        shift = _g._index_shift(px - self._position[0], py - self._position[1], r)
+        if shift == (0, 0):
+            return []
+        regions: list[BufferRegion] = []
+        arrays = list(self._data.values())
+        start = list(self._start)
+        for axis in (0, 1):
+            k = shift[axis]
+            if k == 0:
+                continue
+            n = self._size[axis]
+            if abs(k) >= n:
+                for arr in arrays:
+                    arr.fill(np.nan)
+                regions.append(BufferRegion((0, 0), self._size, Quadrant.UNDEFINED))
+                continue
+            # First buffer row/col that enters the map (grid_map's move).
+            index = (start[axis] if k > 0 else start[axis] + k) % n
+            count = abs(k)
+            pieces = (
+                [(index, count)]
+                if index + count <= n
+                else [(index, n - index), (0, count - n + index)]
+            )
+            for first, m in pieces:
+                if axis == 0:
+                    for arr in arrays:
+                        arr[first : first + m, :] = np.nan
+                    regions.append(BufferRegion((first, 0), (m, self._size[1])))
+                else:
+                    for arr in arrays:
+                        arr[:, first : first + m] = np.nan
+                    regions.append(BufferRegion((0, first), (self._size[0], m)))
+        self._start = ((start[0] + shift[0]) % self._size[0], (start[1] + shift[1]) % self._size[1])
+        self._position = (
+            self._position[0] + float(-shift[0]) * r,
+            self._position[1] + float(-shift[1]) * r,
+        )
+        return regions
+
+    # ---------------------------------------------------------------------------------------
+    # clearing and copying
+
+    def clear(self, layer: str) -> None:
+        """Set every cell of ``layer`` to NaN."""
+        self.get(layer).fill(np.nan)
+
+    def clear_basic(self) -> None:
+        """Set every cell of the basic layers to NaN."""
+        for layer in self._basic_layers:
+            self.clear(layer)
+
+    def clear_all(self) -> None:
+        """Set every cell of every layer to NaN."""
+        for arr in self._data.values():
+            arr.fill(np.nan)
+
+    def copy(self) -> GridMap:
+        """A deep copy (layers, geometry, start index, frame id, timestamp)."""
+        out = self._empty_like_meta()
+        out._data = {k: v.copy() for k, v in self._data.items()}
+        out._position, out._length = self._position, self._length
+        out._resolution, out._size, out._start = self._resolution, self._size, self._start
+        return out
+
+    def __copy__(self) -> GridMap:
+        return self.copy()
+
+    def __deepcopy__(self, memo: dict) -> GridMap:
+        return self.copy()
+
+    def _empty_like_meta(self, frame_id: str | None = None) -> GridMap:
+        out = GridMap.__new__(GridMap)
+        out._data = {}
+        out._basic_layers = list(self._basic_layers)
+        out._position, out._length, out._resolution = (0.0, 0.0), (0.0, 0.0), 0.0
+        out._size, out._start = (0, 0), (0, 0)
+        out._frame_id = self._frame_id if frame_id is None else frame_id
+        out._timestamp = self._timestamp
+        return out
