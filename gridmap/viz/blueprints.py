@@ -1,0 +1,97 @@
+"""Rerun blueprints: the layout the viewer opens on for replays, demos and `gridmap view`."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import rerun.blueprint as rrb
+
+_BACKGROUND = (26, 28, 33)
+
+
+def map_3d_view(
+    origin: str = "world",
+    name: str = "3-D",
+    eye: tuple[Sequence[float], Sequence[float]] | None = None,
+    exclude: Sequence[str] = ("world/**/layers/**",),
+) -> rrb.Spatial3DView:
+    """A 3-D view of ``origin`` with a z-up orbit camera, the 2-D layer images left out.
+
+    ``eye`` = (camera position, look target) in the origin's frame; default: Rerun's auto view.
+    """
+    contents = ["+ $origin/**", *(f"- {pattern}" for pattern in exclude)]
+    eye_controls = None
+    if eye is not None:
+        eye_controls = rrb.EyeControls3D(
+            kind=rrb.Eye3DKind.Orbital, position=eye[0], look_target=eye[1], eye_up=(0, 0, 1)
+        )
+    return rrb.Spatial3DView(
+        origin=origin,
+        contents=contents,
+        name=name,
+        background=_BACKGROUND,
+        eye_controls=eye_controls,
+    )
+
+
+def layer_views(map_path: str, layers: Sequence[str]) -> list[rrb.Spatial2DView]:
+    """One top-down 2-D view per layer image under ``{map_path}/layers``."""
+    return [
+        rrb.Spatial2DView(origin=f"{map_path}/layers/{layer}", name=layer, background=_BACKGROUND)
+        for layer in layers
+    ]
+
+
+def replay_blueprint(
+    map_paths: Sequence[str] = ("world/elevation_map", "world/elevation_map_raw"),
+    layers: Sequence[str] = ("elevation", "variance", "upper_bound", "lower_bound"),
+    stats_path: str = "stats",
+    timeline: str = "log_time",
+    eye: tuple[Sequence[float], Sequence[float]] | None = None,
+) -> rrb.Blueprint:
+    """Layout for `gridmap replay`: big 3-D view of map, cloud and robot; layer images of the
+    first map in tabs; the per-frame timings and counts as a time series; panels collapsed.
+    """
+    tabs = layer_views(map_paths[0], layers) if map_paths else []
+    right: list[rrb.Container | rrb.View] = []
+    if tabs:
+        right.append(rrb.Tabs(*tabs, name="layers"))
+    right.append(rrb.TimeSeriesView(origin=stats_path, name="timings and counts"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            map_3d_view("world", "map, cloud and robot", eye),
+            rrb.Vertical(*right, row_shares=[3, 2] if tabs else None),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=timeline, state="collapsed"),
+        collapse_panels=True,
+    )
+
+
+def demo_blueprint(
+    map_path: str = "world/map",
+    *,
+    layers: Sequence[str] = ("elevation",),
+    stats_path: str | None = None,
+    timeline: str = "sim_time",
+    eye: tuple[Sequence[float], Sequence[float]] | None = None,
+    text_path: str | None = "description",
+) -> rrb.Blueprint:
+    """Layout for the demos: 3-D view left; layer images (and stats, description) right."""
+    right: list[rrb.Container | rrb.View] = layer_views(map_path, layers)
+    shares = [3.0] * len(right)
+    if stats_path is not None:
+        right.append(rrb.TimeSeriesView(origin=stats_path, name=stats_path))
+        shares.append(2.0)
+    if text_path is not None:
+        right.append(rrb.TextDocumentView(origin=text_path, name="about"))
+        shares.append(1.5)
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            map_3d_view("world", "3-D", eye),
+            rrb.Vertical(*right, row_shares=shares),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=timeline, state="collapsed"),
+        collapse_panels=True,
+    )

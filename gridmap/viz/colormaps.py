@@ -1,0 +1,142 @@
+"""Colour maps for grid map layers, as plain numpy (no matplotlib, no rerun).
+
+Every map takes values normalised to [0, 1] and returns RGB in [0, 1]. :func:`apply_colormap`
+normalises a layer by a value range and returns RGBA ``uint8`` with NaN cells transparent, which
+is what the Rerun images and meshes take. :func:`unpack_rgb` reads grid_map's packed colour
+layers (0xRRGGBB stored in the float's bit pattern, PCL's ``rgb``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+# Polynomial fits of the published colour maps (turbo: Mikhailov 2019; viridis: van der Walt &
+# Smith). Coefficients are lowest order first, one row per channel.
+_TURBO = np.array(
+    [
+        [0.13572138, 4.61539260, -42.66032258, 132.13108234, -152.94239396, 59.28637943],
+        [0.09140261, 2.19418839, 4.84296658, -14.18503333, 4.27729857, 2.82956604],
+        [0.10667330, 12.64194608, -60.58204836, 110.36276771, -89.90310912, 27.34824973],
+    ]
+)
+_VIRIDIS = np.array(
+    [
+        [0.27772733, 0.10509304, -0.33086183, -4.63423050, 6.22826994, 4.77638500, -5.43545586],
+        [0.00540734, 1.40461353, 0.21484756, -5.79910097, 14.17993337, -13.74514538, 4.64585261],
+        [0.33409981, 1.38459016, 0.09509516, -19.33244096, 56.69055260, -65.35303263, 26.31243525],
+    ]
+)
+
+
+def _polynomial(coefficients: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    def colormap(t: np.ndarray) -> np.ndarray:
+        t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
+        rgb = np.zeros((*t.shape, 3))
+        for power, row in enumerate(coefficients.T):
+            rgb += row * (t**power)[..., None]
+        return np.clip(rgb, 0.0, 1.0)
+
+    return colormap
+
+
+def _gray(t: np.ndarray) -> np.ndarray:
+    t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
+    return np.repeat(t[..., None], 3, axis=-1)
+
+
+def _jet(t: np.ndarray) -> np.ndarray:
+    t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
+    return np.clip(
+        np.stack([1.5 - np.abs(4 * t - 3), 1.5 - np.abs(4 * t - 2), 1.5 - np.abs(4 * t - 1)], -1),
+        0.0,
+        1.0,
+    )
+
+
+def _rainbow(t: np.ndarray) -> np.ndarray:
+    """grid_map_visualization's intensity rainbow: hue from red (0) over green to blue (1)."""
+    t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
+    hue = (1.0 - t) * 2.0 / 3.0  # blue (low) → red (high) like RViz's "Rainbow"
+    h6 = hue * 6.0
+    rgb = np.stack(
+        [np.abs(h6 - 3.0) - 1.0, 2.0 - np.abs(h6 - 2.0), 2.0 - np.abs(h6 - 4.0)], axis=-1
+    )
+    return np.clip(rgb, 0.0, 1.0)
+
+
+COLORMAPS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "turbo": _polynomial(_TURBO),
+    "viridis": _polynomial(_VIRIDIS),
+    "gray": _gray,
+    "jet": _jet,
+    "rainbow": _rainbow,
+}
+
+
+def get_colormap(name: str) -> Callable[[np.ndarray], np.ndarray]:
+    """The colour map called ``name``; ValueError listing the choices when unknown."""
+    try:
+        return COLORMAPS[name.lower()]
+    except KeyError:
+        raise ValueError(
+            f"unknown colormap {name!r}; choose one of {', '.join(sorted(COLORMAPS))}"
+        ) from None
+
+
+def finite_range(values: np.ndarray) -> tuple[float, float]:
+    """(min, max) of the finite values; (0, 1) when there are none; widened when flat."""
+    finite = np.asarray(values)[np.isfinite(values)]
+    if finite.size == 0:
+        return 0.0, 1.0
+    low, high = float(finite.min()), float(finite.max())
+    if high <= low:
+        return low - 0.5, low + 0.5
+    return low, high
+
+
+def normalize(values: np.ndarray, value_range: tuple[float, float] | None = None) -> np.ndarray:
+    """Values mapped linearly to [0, 1] (clipped) by ``value_range`` (default: finite range)."""
+    low, high = finite_range(values) if value_range is None else value_range
+    span = high - low if high != low else 1.0
+    with np.errstate(invalid="ignore"):
+        return np.clip((np.asarray(values, dtype=np.float64) - low) / span, 0.0, 1.0)
+
+
+def apply_colormap(
+    values: np.ndarray,
+    colormap: str = "turbo",
+    value_range: tuple[float, float] | None = None,
+    nan_alpha: int = 0,
+) -> np.ndarray:
+    """RGBA ``uint8`` of shape ``values.shape + (4,)``; NaN/inf cells get alpha ``nan_alpha``."""
+    values = np.asarray(values)
+    rgb = get_colormap(colormap)(np.nan_to_num(normalize(values, value_range), nan=0.0))
+    rgba = np.empty((*values.shape, 4), dtype=np.uint8)
+    rgba[..., :3] = np.round(rgb * 255.0).astype(np.uint8)
+    finite = np.isfinite(values)
+    rgba[..., 3] = np.where(finite, 255, nan_alpha).astype(np.uint8)
+    rgba[..., :3][~finite] = 0
+    return rgba
+
+
+def unpack_rgb(values: np.ndarray) -> np.ndarray:
+    """RGB ``uint8`` (…, 3) from a packed colour layer (0xRRGGBB in the float32 bit pattern)."""
+    bits = np.ascontiguousarray(values, dtype=np.float32).view(np.uint32)
+    return np.stack([(bits >> 16) & 0xFF, (bits >> 8) & 0xFF, bits & 0xFF], axis=-1).astype(
+        np.uint8
+    )
+
+
+def pack_rgb(rgb: np.ndarray) -> np.ndarray:
+    """float32 packed colour (0xRRGGBB in the bit pattern) from RGB ``uint8`` (…, 3)."""
+    rgb = np.asarray(rgb, dtype=np.uint32)
+    bits = (rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]
+    return bits.astype(np.uint32).view(np.float32)
+
+
+def color_value_to_rgba(value: int, alpha: int = 255) -> tuple[int, int, int, int]:
+    """grid_map_visualization's integer ``color`` parameter (0xRRGGBB) as an RGBA tuple."""
+    value = int(value)
+    return (value >> 16) & 0xFF, (value >> 8) & 0xFF, value & 0xFF, alpha
