@@ -16,7 +16,9 @@ from gridmap import __version__
 from gridmap.errors import GridMapError
 
 # command name -> "module:attribute" of its click command
-COMMANDS: dict[str, str] = {}
+COMMANDS: dict[str, str] = {
+    "simulate": "gridmap_cli.simulate:simulate",
+}
 
 
 class LazyGroup(click.Group):
