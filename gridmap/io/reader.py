@@ -617,7 +617,9 @@ def _mcap_profile(path: Path) -> str:
         with path.open("rb") as stream:
             return make_reader(stream).get_header().profile
     except Exception as error:
-        raise LogReadError(f"{path}: not a readable MCAP file ({_first_line(error)})") from None
+        raise LogReadError(
+            f"{path}: MCAP file is truncated or corrupt ({_first_line(error)})"
+        ) from None
 
 
 def _describe_open_error(error: Exception, ros_version: int) -> str:
@@ -788,6 +790,8 @@ def _normalize_msgtype(name: str) -> str:
 
 def _header_stamp(msg: Any, default: int) -> int:
     header = getattr(msg, "header", None)
+    if header is None:  # ROS 1 grid_map_msgs/GridMap keeps its header in info
+        header = getattr(getattr(msg, "info", None), "header", None)
     stamp = getattr(header, "stamp", None)
     if stamp is None:
         return default

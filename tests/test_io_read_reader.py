@@ -1,0 +1,248 @@
+"""open_log on real logs of every format, on broken inputs, and on small logs written here."""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag1 import Writer as Ros1Writer
+from rosbags.rosbag2 import Writer as Ros2Writer
+
+from gridmap.errors import LogReadError
+from gridmap.io.reader import open_log
+from gridmap.io.typestore import get_typestore, make_header
+
+ROSBAG2 = [
+    "mcap_cdr_test",
+    "mcap_talker",
+    "mcap_bag_with_topics_and_service_events",
+    "sqlite3_talker",
+    "sqlite3_cdr_test",
+    "mcap_wrong_rmw_test",
+]
+
+
+def test_grid_map_demo_bag(shared_data: Path) -> None:
+    with open_log(shared_data / "real" / "grid_map_demo.bag") as log:
+        assert log.ros_version == 1
+        assert log.topics["/grid_map"].msgtype == "grid_map_msgs/msg/GridMap"
+        record = log.first_message("/grid_map")
+    msg = record.msg
+    assert msg.layers == ["elevation"]
+    assert msg.info.resolution == pytest.approx(0.03)
+    size = (
+        round(msg.info.length_x / msg.info.resolution),
+        round(msg.info.length_y / msg.info.resolution),
+    )
+    assert size == (40, 120)
+    dims = msg.data[0].layout.dim
+    assert [d.label for d in dims] == ["column_index", "row_index"]
+    assert [d.size for d in dims] == [120, 40]
+    assert len(msg.data[0].data) == 40 * 120
+    assert msg.info.header.frame_id == "map"
+    # ROS 1 GridMap keeps its header in info; the record's stamp comes from there
+    stamp = msg.info.header.stamp
+    assert record.stamp == stamp.sec * 10**9 + stamp.nanosec
+
+
+@pytest.mark.parametrize("name", ROSBAG2)
+def test_rosbag2_corpus_opens_or_fails_clearly(shared_data: Path, name: str) -> None:
+    path = shared_data / "formats" / "rosbag2" / name
+    if name == "mcap_wrong_rmw_test":
+        with pytest.raises(LogReadError, match=r"mcap_wrong_rmw_test.*wrong_format"):
+            open_log(path)
+        # the bare storage file opens; its topics are reported unreadable
+        with open_log(next(path.glob("*.mcap"))) as log:
+            assert set(log.unreadable) == {"/test_topic", "/array_topic"}
+            assert all("wrong_format" in r for r in log.unreadable.values())
+        return
+    with open_log(path) as log:
+        assert log.ros_version == 2
+        decoded = sum(1 for _ in log.messages())
+        unreadable = sum(log.topics[t].count for t in log.unreadable)
+        # every message is decoded or belongs to a topic reported unreadable
+        assert decoded + unreadable == log.message_count
+        assert log.skipped == 0
+        assert decoded > 0
+        assert log.duration == log.end_time - log.start_time > 0
+
+
+def test_service_events_are_reported_not_fatal(shared_data: Path) -> None:
+    path = shared_data / "formats" / "rosbag2" / "mcap_bag_with_topics_and_service_events"
+    with open_log(path) as log:
+        assert set(log.unreadable) == {
+            "/test_service1/_service_event",
+            "/test_service2/_service_event",
+        }
+        assert "service" in log.unreadable["/test_service1/_service_event"]
+        topics = [r.topic for r in log.messages()]
+        assert topics == ["/test_topic1", "/test_topic2"]
+        with pytest.raises(LogReadError, match="cannot be read"):
+            list(log.messages("/test_service1/_service_event"))
+
+
+def test_single_storage_files_equal_their_folder(shared_data: Path) -> None:
+    for name, suffix in (("mcap_talker", ".mcap"), ("sqlite3_talker", ".db3")):
+        folder = shared_data / "formats" / "rosbag2" / name
+        with open_log(folder) as log:
+            from_folder = [(r.topic, r.log_time) for r in log.messages()]
+        with open_log(next(folder.glob("*" + suffix))) as log:
+            from_file = [(r.topic, r.log_time) for r in log.messages()]
+            assert log.files[0].storage == suffix.lstrip(".").replace("db3", "sqlite3")
+        assert from_folder == from_file
+        assert len(from_folder) == 20
+        assert [t for _, t in from_folder] == sorted(t for _, t in from_folder)
+
+
+def test_folder_without_metadata_reads_its_storage_files(shared_data: Path, tmp_path: Path) -> None:
+    src = next((shared_data / "formats" / "rosbag2" / "mcap_talker").glob("*.mcap"))
+    shutil.copy(src, tmp_path / src.name)
+    with open_log(tmp_path) as log:
+        assert sum(1 for _ in log.messages("/topic")) == 10
+
+
+def test_ouster_ros1_mcap(shared_data: Path) -> None:
+    with open_log(shared_data / "real" / "ouster_os1_ros1.mcap") as log:
+        assert log.ros_version == 1
+        assert log.files[0].storage == "mcap"
+        assert log.topics["/os1_cloud_node/points"].count == 2
+        assert log.topics["/os1_cloud_node/points"].serialization_format == "ros1"
+        assert log.topics["/rosout"].latched
+        assert log.unreadable == {}
+        tf = log.first_message("/tf_static").msg
+        assert tf.transforms[0].header.frame_id == "os1_sensor"
+        times = [r.log_time for r in log.messages()]
+        assert times == sorted(times)
+        assert len(times) == log.message_count
+        assert times[0] == log.start_time and times[-1] == log.end_time
+
+
+def test_truncated_bags_raise_one_line_errors(shared_data: Path, tmp_path: Path) -> None:
+    for src in (
+        shared_data / "real" / "luminar_lidar_odom.bag",
+        shared_data / "real" / "ouster_os1_ros1.mcap",
+        shared_data / "formats" / "rosbag2" / "mcap_talker" / "talker.mcap",
+    ):
+        data = src.read_bytes()
+        for size in (len(data) // 2, len(data) - 100, 20):
+            broken = tmp_path / f"cut_{size}{src.suffix}"
+            broken.write_bytes(data[:size])
+            with pytest.raises(LogReadError) as info, open_log(broken) as log:
+                list(log.messages())
+            text = str(info.value)
+            assert str(broken) in text
+            assert "\n" not in text
+            assert "truncated or corrupt" in text
+
+
+def test_bad_inputs(tmp_path: Path, shared_data: Path) -> None:
+    with pytest.raises(LogReadError, match="no such file"):
+        open_log(tmp_path / "missing.bag")
+    junk = tmp_path / "junk.bag"
+    junk.write_text("hello")
+    with pytest.raises(LogReadError, match="not a ROS log"):
+        open_log(junk)
+    (tmp_path / "empty.mcap").write_bytes(b"")
+    with pytest.raises(LogReadError, match="empty file"):
+        open_log(tmp_path / "empty.mcap")
+    (tmp_path / "folder").mkdir()
+    with pytest.raises(LogReadError, match="not a ROS 2 bag folder"):
+        open_log(tmp_path / "folder")
+    with (
+        open_log(shared_data / "real" / "grid_map_demo.bag") as log,
+        pytest.raises(LogReadError, match=r"no topic /nope .*topics: /grid_map"),
+    ):
+        list(log.messages("/nope"))
+    with pytest.raises(LogReadError, match="mixes ROS 1 and ROS 2"):
+        open_log(
+            [
+                shared_data / "real" / "grid_map_demo.bag",
+                shared_data / "formats" / "rosbag2" / "mcap_talker",
+            ]
+        )
+
+
+def _string_bag(
+    path: Path, stamps: list[int], topic: str = "/chatter", corrupt: int | None = None
+) -> None:
+    store = get_typestore(1)
+    string = store.types["std_msgs/msg/String"]
+    with Ros1Writer(path) as writer:
+        conn = writer.add_connection(topic, "std_msgs/msg/String", typestore=store)
+        for i, stamp in enumerate(stamps):
+            raw = store.serialize_ros1(string(data=f"{topic}:{i}"), "std_msgs/msg/String")
+            if i == corrupt:
+                raw = bytes([200, 0, 0, 0]) + bytes(raw[4:])  # string length beyond the data
+            writer.write(conn, stamp, bytes(raw))
+
+
+def test_corrupt_message_is_skipped_and_counted(tmp_path: Path, caplog) -> None:
+    path = tmp_path / "corrupt.bag"
+    _string_bag(path, [10, 20, 30], corrupt=1)
+    with open_log(path) as log, caplog.at_level(logging.WARNING):
+        data = [r.msg.data for r in log.messages()]
+        assert data == ["/chatter:0", "/chatter:2"]
+        assert log.skipped == 1
+    assert "skipped a message on /chatter at 20 ns" in caplog.text
+
+
+def test_several_files_merge_in_time_order_with_window(tmp_path: Path) -> None:
+    _string_bag(tmp_path / "a.bag", [1, 4, 7], "/a")
+    _string_bag(tmp_path / "b.bag", [2, 3, 8], "/b")
+    with open_log([tmp_path / "a.bag", tmp_path / "b.bag"]) as log:
+        assert [r.log_time for r in log.messages()] == [1, 2, 3, 4, 7, 8]
+        assert log.start_time == 1 and log.end_time == 8 and log.duration == 7
+        assert [r.log_time for r in log.messages(start=3, end=7)] == [3, 4, 7]
+        assert [r.msg.data for r in log.messages("/b", start=3)] == ["/b:1", "/b:2"]
+        assert set(log.topics) == {"/a", "/b"}
+
+
+def test_header_stamp_window(tmp_path: Path) -> None:
+    store = get_typestore(2)
+    pose_type = store.types["geometry_msgs/msg/PoseStamped"]
+    types = store.types
+    pose = types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+        orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+    )
+    path = tmp_path / "poses"
+    with Ros2Writer(path, version=8) as writer:
+        conn = writer.add_connection("/pose", "geometry_msgs/msg/PoseStamped", typestore=store)
+        # header stamps run backwards relative to the log time
+        for log_time, stamp in ((100, 30), (200, 20), (300, 10)):
+            msg = pose_type(header=make_header(store, stamp, "map"), pose=pose)
+            writer.write(
+                conn, log_time, bytes(store.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+            )
+    with open_log(path) as log:
+        records = list(log.messages(use_header_stamp=True, start=15, end=30))
+        assert [(r.log_time, r.stamp) for r in records] == [(100, 30), (200, 20)]
+        assert [r.log_time for r in log.messages(start=150)] == [200, 300]
+        assert log.files[0].storage in ("sqlite3", "mcap")
+
+
+def test_log_definition_differing_from_builtin_decodes_with_the_log_one(tmp_path: Path) -> None:
+    """A bag whose std_msgs/String-like custom type shadows nothing still decodes; a custom
+    type unknown to rosbags decodes from the definition stored in the bag."""
+    store = get_typestore(1, [])
+    defs = tmp_path / "my_msgs" / "msg"
+    defs.mkdir(parents=True)
+    (defs / "Reading.msg").write_text("Header header\nfloat32[] values\n")
+    custom = get_typestore(1, [defs])
+    reading = custom.types["my_msgs/msg/Reading"]
+    path = tmp_path / "custom.bag"
+    with Ros1Writer(path) as writer:
+        conn = writer.add_connection("/r", "my_msgs/msg/Reading", typestore=custom)
+        msg = reading(
+            header=make_header(custom, 5_000_000_000, "s"), values=np.array([1.5, 2.5], np.float32)
+        )
+        writer.write(conn, 1, bytes(custom.serialize_ros1(msg, "my_msgs/msg/Reading")))
+    assert "my_msgs/msg/Reading" not in store.fielddefs
+    with open_log(path) as log:
+        record = log.first_message("/r")
+        assert record.stamp == 5_000_000_000
+        np.testing.assert_array_equal(record.msg.values, [1.5, 2.5])
+        assert "my_msgs/msg/Reading" in log.typestore.fielddefs
