@@ -74,14 +74,23 @@ def test_step_edge_is_seen_at_the_riser():
     assert depth[0] == pytest.approx(1.0, abs=1e-4)
 
 
+def test_noise_defaults_equal_the_mapping_preset():
+    from gridmap.mapping.sensor_models import sensor_preset
+
+    preset = sensor_preset("kinect_nguyen_et_al")
+    noise = StructuredLightNoise()
+    for name in ("normal_factor_a", "normal_factor_b", "normal_factor_c", "lateral_factor"):
+        assert getattr(noise, name) == preset[f"sensor_processor/{name}"]
+
+
 def test_depth_noise_follows_the_structured_light_model():
     noise = StructuredLightNoise()
     cam = DepthCamera(width=64, height=48, noise=noise, max_incidence=np.pi / 2)
     pose = optical_pose([0.0, 0.0, 2.0], np.pi / 2)
     rng = np.random.default_rng(3)
     depth = np.stack([cam.render_depth(Terrain.flat(0.0), pose, rng) for _ in range(5)])
-    # Hand value: a + b (z - c)^2 at z = 2 with elevation_mapping's Kinect numbers.
-    sigma = 0.000611 + 0.003587 * (2.0 - 0.3515) ** 2
+    # Hand value: a + b (z - c)^2 at z = 2 with elevation_mapping's Kinect (Nguyen) preset.
+    sigma = 0.0012 + 0.0019 * (2.0 - 0.4) ** 2
     assert noise.depth_sigma(2.0) == pytest.approx(sigma)
     residual = depth - 2.0
     assert abs(residual.mean()) < 4 * sigma / np.sqrt(residual.size)
@@ -95,7 +104,7 @@ def test_lateral_noise_scales_with_depth():
     noisy = cam.depth_to_points(depth, rng)
     exact = cam.depth_to_points(depth)
     dx = (noisy - exact)[..., :2]
-    assert dx.std() == pytest.approx(0.01576 * 1.5, rel=0.05)
+    assert dx.std() == pytest.approx(0.001376915 * 1.5, rel=0.05)
     np.testing.assert_array_equal(noisy[..., 2], exact[..., 2])
 
 

@@ -3,9 +3,10 @@
 Every pixel's ray is marched through the height field with a fixed step in depth (all rays of a
 frame at once, dropping rays as they hit), and the first crossing is refined by bisection. The
 measured depth then gets the structured-light noise of Nguyen et al. as used by
-elevation_mapping's ``structured_light`` sensor processor: σ_z = a + b·(z − c)² + d·z^e along
-the optical axis and σ_l = lateral_factor·z across it. Rays beyond the depth cutoffs or hitting
-the surface at a grazing angle give no return (NaN), as a real depth camera does.
+elevation_mapping's ``structured_light`` sensor processor (Kinect preset):
+σ_z = a + b·(z − c)² + d·z^e along the optical axis and σ_l = lateral_factor·z across it.
+Rays beyond the depth cutoffs or hitting the surface at a grazing angle give no return (NaN),
+as a real depth camera does.
 """
 
 from __future__ import annotations
@@ -25,15 +26,17 @@ LINK_TO_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
 class StructuredLightNoise:
     """Depth noise σ_z = a + b·(z − c)² + d·z^e and lateral noise σ_l = lateral_factor·z.
 
-    Defaults are elevation_mapping's Kinect numbers after Nguyen, Izadi & Lovell (2012).
+    Defaults are elevation_mapping's ``kinect_nguyen_et_al`` preset (Nguyen, Izadi & Lovell,
+    2012), the same numbers as ``gridmap.mapping``'s preset of that name, so a map built with
+    that preset models exactly the noise the simulator adds.
     """
 
-    normal_factor_a: float = 0.000611
-    normal_factor_b: float = 0.003587
-    normal_factor_c: float = 0.3515
+    normal_factor_a: float = 0.0012
+    normal_factor_b: float = 0.0019
+    normal_factor_c: float = 0.4
     normal_factor_d: float = 0.0
     normal_factor_e: float = 1.0
-    lateral_factor: float = 0.01576
+    lateral_factor: float = 0.001376915
 
     def depth_sigma(self, z: np.ndarray) -> np.ndarray:
         """Standard deviation of the depth measurement at depth z (metres)."""
