@@ -1,0 +1,223 @@
+"""TransformBuffer and pose helpers against hand-computed transforms."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gridmap.errors import MessageConversionError
+from gridmap.io.poses import PoseTrack, pose_from_message
+from gridmap.io.reader import open_log
+from gridmap.io.transforms import (
+    TransformBuffer,
+    TransformLookupError,
+    invert_transform,
+    matrix_to_quaternion,
+    quaternion_to_matrix,
+    slerp,
+    transform_matrix,
+)
+from gridmap.io.typestore import get_typestore, make_header
+
+S = 1_000_000_000
+
+
+def yaw_quaternion(angle: float) -> list[float]:
+    return [0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)]
+
+
+def rz(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def test_quaternion_matrix_round_trip_and_known_values() -> None:
+    np.testing.assert_allclose(
+        quaternion_to_matrix(yaw_quaternion(math.pi / 2)), rz(math.pi / 2), atol=1e-12
+    )
+    # 180° about x
+    np.testing.assert_allclose(quaternion_to_matrix([1, 0, 0, 0]), np.diag([1, -1, -1]), atol=1e-12)
+    rng = np.random.default_rng(3)
+    samples = rng.normal(size=(200, 4))
+    for q in samples / np.linalg.norm(samples, axis=1, keepdims=True):
+        back = matrix_to_quaternion(quaternion_to_matrix(q))
+        assert min(np.abs(back - q).max(), np.abs(back + q).max()) < 1e-9
+        assert back[3] >= 0
+
+
+def test_slerp_halfway_and_shortest_path() -> None:
+    q = slerp(yaw_quaternion(0.0), yaw_quaternion(math.pi / 2), 0.5)
+    np.testing.assert_allclose(q, yaw_quaternion(math.pi / 4), atol=1e-12)
+    # -q1 is the same rotation: slerp must take the short way
+    q = slerp(yaw_quaternion(0.0), -np.array(yaw_quaternion(0.2)), 0.5)
+    np.testing.assert_allclose(quaternion_to_matrix(q), rz(0.1), atol=1e-12)
+    np.testing.assert_allclose(
+        slerp(yaw_quaternion(0.3), yaw_quaternion(0.3), 0.7), yaw_quaternion(0.3)
+    )
+
+
+def test_invert_transform() -> None:
+    t = transform_matrix([1, 2, 3], yaw_quaternion(0.7))
+    np.testing.assert_allclose(invert_transform(t) @ t, np.eye(4), atol=1e-12)
+
+
+def _buffer() -> TransformBuffer:
+    buffer = TransformBuffer(tolerance=S // 10)
+    buffer.set_transform(
+        "map", "odom", 0, transform_matrix([1, 0, 0], yaw_quaternion(math.pi / 2)), static=True
+    )
+    buffer.set_transform("odom", "base", 0, transform_matrix([0, 0, 0], yaw_quaternion(0.0)))
+    buffer.set_transform(
+        "odom", "base", 10 * S, transform_matrix([10, 0, 0], yaw_quaternion(math.pi / 2))
+    )
+    buffer.set_transform(
+        "base", "lidar", 0, transform_matrix([0, 2, 0], yaw_quaternion(0.0)), static=True
+    )
+    buffer.set_transform(
+        "map", "gps", 0, transform_matrix([0, 0, 5], yaw_quaternion(0.0)), static=True
+    )
+    return buffer
+
+
+def test_chain_lookup_hand_computed() -> None:
+    buffer = _buffer()
+    # at t=0 base = odom; lidar at (0,2,0) in odom → rotated 90° → (-2,0,0) + (1,0,0) in map
+    t = buffer.lookup("map", "lidar", 0)
+    np.testing.assert_allclose(t[:3, 3], [-1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(t[:3, :3], rz(math.pi / 2), atol=1e-12)
+    np.testing.assert_allclose(buffer.lookup("lidar", "map", 0), invert_transform(t), atol=1e-12)
+    # sibling branch through the common ancestor map: gps is 5 m above map
+    t = buffer.lookup("gps", "lidar", 0)
+    np.testing.assert_allclose(t[:3, 3], [-1, 0, -5], atol=1e-12)
+    np.testing.assert_allclose(buffer.lookup("odom", "odom", 3), np.eye(4))
+    assert buffer.parent("lidar") == "base"
+    assert buffer.frames == ["base", "gps", "lidar", "map", "odom"]
+
+
+def test_interpolation_in_time_with_slerp() -> None:
+    buffer = _buffer()
+    t = buffer.lookup("odom", "base", 5 * S)
+    np.testing.assert_allclose(t[:3, 3], [5, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(t[:3, :3], rz(math.pi / 4), atol=1e-12)
+    # lidar at 2.5 s: base at (2.5,0,0) yawed 22.5°; lidar 2 m along base's y
+    t = buffer.lookup("odom", "lidar", int(2.5 * S))
+    angle = math.pi / 8
+    np.testing.assert_allclose(
+        t[:3, 3], [2.5 - 2 * math.sin(angle), 2 * math.cos(angle), 0], atol=1e-12
+    )
+    many = buffer.lookup_many("odom", "base", [0, 5 * S, 10 * S])
+    np.testing.assert_allclose(many[1], buffer.lookup("odom", "base", 5 * S))
+    np.testing.assert_allclose(many[2][:3, 3], [10, 0, 0], atol=1e-12)
+    # None: the latest sample
+    np.testing.assert_allclose(buffer.lookup("odom", "base")[:3, 3], [10, 0, 0], atol=1e-12)
+
+
+def test_extrapolation_tolerance_and_errors() -> None:
+    buffer = _buffer()
+    # 50 ms after the last sample: within the 100 ms tolerance → the last sample
+    np.testing.assert_allclose(buffer.lookup("odom", "base", 10 * S + S // 20)[:3, 3], [10, 0, 0])
+    with pytest.raises(TransformLookupError, match=r"no data at 11\.0+ s"):
+        buffer.lookup("odom", "base", 11 * S)
+    assert not buffer.can_transform("odom", "base", -S)
+    assert buffer.can_transform("map", "lidar", 10 * S)
+    # static links are valid at any time
+    np.testing.assert_allclose(buffer.lookup("map", "gps", 10**18)[:3, 3], [0, 0, 5])
+    with pytest.raises(TransformLookupError, match="frame nowhere does not exist"):
+        buffer.lookup("map", "nowhere", 0)
+    buffer.set_transform("world", "island", 0, np.eye(4), static=True)
+    with pytest.raises(TransformLookupError, match="not connected"):
+        buffer.lookup("map", "island", 0)
+
+
+def test_tf_static_from_real_log(shared_data: Path) -> None:
+    with open_log(shared_data / "real" / "ouster_os1_ros1.mcap") as log:
+        buffer = TransformBuffer.from_log(log)
+        msg = log.first_message("/tf_static").msg
+    for transform in msg.transforms:
+        parent, child = transform.header.frame_id, transform.child_frame_id
+        assert buffer.is_static(child)
+        t = buffer.lookup(parent, child, 0)  # static: any time works
+        tr = transform.transform.translation
+        np.testing.assert_allclose(t[:3, 3], [tr.x, tr.y, tr.z])
+        r = transform.transform.rotation
+        np.testing.assert_allclose(t[:3, :3], quaternion_to_matrix([r.x, r.y, r.z, r.w]))
+
+
+def _odometry(store, stamp: int, x: float, yaw: float):
+    types = store.types
+    pose = types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](x=x, y=0.0, z=0.0),
+        orientation=types["geometry_msgs/msg/Quaternion"](*yaw_quaternion(yaw)),
+    )
+    covariance = np.arange(36, dtype=np.float64) * (1 + x)
+    vector = types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    twist = types["geometry_msgs/msg/TwistWithCovariance"](
+        twist=types["geometry_msgs/msg/Twist"](linear=vector, angular=vector),
+        covariance=np.zeros(36),
+    )
+    return types["nav_msgs/msg/Odometry"](
+        header=make_header(store, stamp, "odom"),
+        child_frame_id="base",
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance),
+        twist=twist,
+    )
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_pose_from_messages(version: int) -> None:
+    store = get_typestore(version)
+    odom = _odometry(store, 7 * S, 2.0, math.pi / 2)
+    pose = pose_from_message(odom)
+    assert (pose.stamp, pose.frame_id, pose.child_frame_id) == (7 * S, "odom", "base")
+    np.testing.assert_allclose(pose.matrix[:3, 3], [2, 0, 0])
+    np.testing.assert_allclose(pose.matrix[:3, :3], rz(math.pi / 2), atol=1e-12)
+    assert pose.covariance[1, 0] == 6 * 3.0  # row-major 6×6
+    types = store.types
+    stamped = types["geometry_msgs/msg/PoseStamped"](header=odom.header, pose=odom.pose.pose)
+    assert pose_from_message(stamped).covariance is None
+    with_cov = types["geometry_msgs/msg/PoseWithCovarianceStamped"](
+        header=odom.header, pose=odom.pose
+    )
+    np.testing.assert_array_equal(pose_from_message(with_cov).covariance, pose.covariance)
+    np.testing.assert_array_equal(pose_from_message(odom.pose).covariance, pose.covariance)
+    transform = types["geometry_msgs/msg/TransformStamped"](
+        header=odom.header,
+        child_frame_id="base",
+        transform=types["geometry_msgs/msg/Transform"](
+            translation=types["geometry_msgs/msg/Vector3"](x=2.0, y=0.0, z=0.0),
+            rotation=odom.pose.pose.orientation,
+        ),
+    )
+    np.testing.assert_allclose(pose_from_message(transform).matrix, pose.matrix)
+    with pytest.raises(MessageConversionError, match="not a pose"):
+        pose_from_message(types["std_msgs/msg/String"](data="x"))
+
+
+def test_pose_track_interpolates() -> None:
+    store = get_typestore(2)
+    track = PoseTrack(tolerance=S // 10)
+    track.add_message(_odometry(store, 2 * S, 4.0, math.pi / 2))
+    track.add_message(_odometry(store, 0, 0.0, 0.0))
+    assert len(track) == 2 and track.span() == (0, 2 * S)
+    t = track.at(S // 2)
+    np.testing.assert_allclose(t[:3, 3], [1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(t[:3, :3], rz(math.pi / 8), atol=1e-12)
+    cov = track.covariance_at(S)  # halfway between factor 1 and 5
+    np.testing.assert_allclose(cov.reshape(-1), np.arange(36) * 3.0)
+    with pytest.raises(TransformLookupError):
+        track.at(3 * S)
+    assert track.frame_id == "odom" and track.child_frame_id == "base"
+
+
+def test_pose_track_from_real_odometry(shared_data: Path) -> None:
+    with open_log(shared_data / "real" / "luminar_lidar_odom.bag") as log:
+        poses = [pose_from_message(r.msg) for r in log.messages("/base_pose_ground_truth")]
+    track = PoseTrack.from_poses(poses)
+    assert len(track) == 5
+    mid = (poses[0].stamp + poses[1].stamp) // 2
+    expected = (poses[0].matrix[:3, 3] + poses[1].matrix[:3, 3]) / 2
+    np.testing.assert_allclose(track.at(mid)[:3, 3], expected, atol=1e-6)
+    np.testing.assert_allclose(track.at(poses[3].stamp), poses[3].matrix, atol=1e-12)
