@@ -22,6 +22,14 @@ __all__ = ["BufferRegion", "GridMap", "Quadrant"]
 logger = logging.getLogger(__name__)
 
 _EPS = float(np.finfo(np.float64).eps)
+_NAN = math.nan
+
+
+def _region(i: int, j: int, ni: int, nj: int) -> BufferRegion:
+    """A BufferRegion of trusted ints, without argument parsing (move is a hot path)."""
+    region = object.__new__(BufferRegion)
+    region._start, region._size, region._quadrant = (i, j), (ni, nj), Quadrant.UNDEFINED
+    return region
 
 
 def _round_half_away(value: float) -> int:
@@ -465,51 +473,289 @@ class GridMap:
         The shift is rounded half away from zero; rows/columns entering the map are cleared to
         NaN in all layers. Returns the cleared regions (buffer indices), [] when nothing moved.
         """
-        px, py = _g._float_pair(position, "position")
-        if math.isinf(px) or math.isinf(py):
-            raise ValueError(f"position must be finite, got {position!r}")
+        try:
+            px, py = position
+            px, py = float(px), float(py)
+        except (TypeError, ValueError):
+            raise ValueError(f"position must be a pair of numbers, got {position!r}") from None
+        if not (math.isfinite(px) and math.isfinite(py)):
+            raise ValueError(f"position must be finite (no NaN), got {position!r}")
         r = self._resolution
         if r == 0.0:
             raise ValueError("move() needs a geometry: call set_geometry() first")
-        shift = _g._index_shift(px - self._position[0], py - self._position[1], r)
-        if shift == (0, 0):
+        cx, cy = self._position
+        # Index shift: cells rounded half away from zero, flipped to buffer order.
+        tx, ty = (px - cx) / r, (py - cy) / r
+        k0 = -int(tx + (0.5 if tx > 0 else -0.5))
+        k1 = -int(ty + (0.5 if ty > 0 else -0.5))
+        if k0 == 0 and k1 == 0:
             return []
         regions: list[BufferRegion] = []
-        arrays = list(self._data.values())
-        start = list(self._start)
-        for axis in (0, 1):
-            k = shift[axis]
-            if k == 0:
-                continue
-            n = self._size[axis]
-            if abs(k) >= n:
-                for arr in arrays:
-                    arr.fill(np.nan)
-                regions.append(BufferRegion((0, 0), self._size, Quadrant.UNDEFINED))
-                continue
-            # First buffer row/col that enters the map (grid_map's move).
-            index = (start[axis] if k > 0 else start[axis] + k) % n
-            count = abs(k)
-            pieces = (
-                [(index, count)]
-                if index + count <= n
-                else [(index, n - index), (0, count - n + index)]
-            )
-            for first, m in pieces:
-                if axis == 0:
+        arrays = self._data.values()
+        (n0, n1), (s0, s1) = self._size, self._start
+        if k0:
+            if abs(k0) >= n0:
+                self._clear_arrays(arrays)
+                regions.append(_region(0, 0, n0, n1))
+            else:
+                # First buffer row that enters the map, as in grid_map's move.
+                first = (s0 if k0 > 0 else s0 + k0) % n0
+                count = abs(k0)
+                end = first + count
+                if end <= n0:
                     for arr in arrays:
-                        arr[first : first + m, :] = np.nan
-                    regions.append(BufferRegion((first, 0), (m, self._size[1])))
+                        arr[first:end] = _NAN
+                    regions.append(_region(first, 0, count, n1))
                 else:
                     for arr in arrays:
-                        arr[:, first : first + m] = np.nan
-                    regions.append(BufferRegion((0, first), (self._size[0], m)))
-        self._start = ((start[0] + shift[0]) % self._size[0], (start[1] + shift[1]) % self._size[1])
-        self._position = (
-            self._position[0] + float(-shift[0]) * r,
-            self._position[1] + float(-shift[1]) * r,
-        )
+                        arr[first:] = _NAN
+                        arr[: end - n0] = _NAN
+                    regions.append(_region(first, 0, n0 - first, n1))
+                    regions.append(_region(0, 0, end - n0, n1))
+        if k1:
+            if abs(k1) >= n1:
+                self._clear_arrays(arrays)
+                regions.append(_region(0, 0, n0, n1))
+            else:
+                first = (s1 if k1 > 0 else s1 + k1) % n1
+                count = abs(k1)
+                end = first + count
+                if end <= n1:
+                    for arr in arrays:
+                        arr[:, first:end] = _NAN
+                    regions.append(_region(0, first, n0, count))
+                else:
+                    for arr in arrays:
+                        arr[:, first:] = _NAN
+                        arr[:, : end - n1] = _NAN
+                    regions.append(_region(0, first, n0, n1 - first))
+                    regions.append(_region(0, 0, n0, end - n1))
+        self._start = ((s0 + k0) % n0, (s1 + k1) % n1)
+        self._position = (cx + float(-k0) * r, cy + float(-k1) * r)
         return regions
+
+    @staticmethod
+    def _clear_arrays(arrays: Iterable[np.ndarray]) -> None:
+        for arr in arrays:
+            arr.fill(_NAN)
+
+    # ---------------------------------------------------------------------------------------
+    # submaps and combining maps
+
+    def get_submap(self, position: Sequence[float], length: Sequence[float]) -> GridMap:
+        """A deep copy of the cells covering the rectangle ``length`` centred at ``position``.
+
+        The rectangle is clipped to the map and snapped to whole cells as grid_map does; the
+        result has the default start index. ValueError where grid_map's getSubmap fails (e.g.
+        the requested centre is outside the map).
+        """
+        qx, qy = _g._float_pair(position, "position")
+        qlx, qly = _g._float_pair(length, "length")
+        if not (0.0 <= qlx < math.inf and 0.0 <= qly < math.inf):
+            raise ValueError(f"length must be non-negative and finite, got {length!r}")
+        if self._resolution == 0.0:
+            raise ValueError("get_submap() needs a geometry: call set_geometry() first")
+        lx, ly = self._length
+        cx, cy = self._position
+        n0, n1 = self._size
+        s0, s1 = self._start
+        r = self._resolution
+        info = _g._submap_information(qx, qy, qlx, qly, lx, ly, cx, cy, r, n0, n1, s0, s1)
+        if info is None:
+            raise ValueError(
+                f"cannot cut a submap at {(qx, qy)} of length {(qlx, qly)} from a map at "
+                f"{self._position} of length {self._length}"
+            )
+        top_left, (m0, m1), sub_position, sub_length, _ = info
+        regions = _g._buffer_regions(*top_left, m0, m1, n0, n1, s0, s1)
+        if regions is None:  # cannot happen for a clipped submap; kept as grid_map checks it
+            raise ValueError("cannot access a submap of this size")
+        out = self._empty_like_meta()
+        out._resolution, out._size = r, (m0, m1)
+        out._length, out._position = sub_length, sub_position
+        # Region (i, j, ni, nj) goes to the top/left of the submap before the wrap, bottom/right
+        # after it: rows [0, ni) when i is the first piece on its axis, [m0 − ni, m0) otherwise.
+        blocks = []
+        for region in regions:
+            (i, j), (ni, nj) = region._start, region._size
+            di = 0 if i == top_left[0] else m0 - ni
+            dj = 0 if j == top_left[1] else m1 - nj
+            blocks.append(
+                (slice(di, di + ni), slice(dj, dj + nj), slice(i, i + ni), slice(j, j + nj))
+            )
+        for name, arr in self._data.items():
+            if len(blocks) == 1:
+                out._data[name] = arr[blocks[0][2], blocks[0][3]].copy()
+                continue
+            sub = np.empty((m0, m1), dtype=np.float32)
+            for di, dj, si, sj in blocks:
+                sub[di, dj] = arr[si, sj]
+            out._data[name] = sub
+        return out
+
+    def add_data_from(
+        self,
+        other: GridMap,
+        extend_map: bool,
+        overwrite_data: bool,
+        copy_all_layers: bool,
+        layers: Sequence[str] = (),
+    ) -> bool:
+        """Copy cells of ``other`` into this map where their centres fall inside ``other``.
+
+        As grid_map's addDataFrom: optionally extends this map first, adds missing layers, skips
+        cells that are valid here unless ``overwrite_data``, and copies only finite values.
+        """
+        if not isinstance(other, GridMap):
+            raise ValueError(f"other must be a GridMap, got {type(other).__name__}")
+        names = other.layers if copy_all_layers else list(layers)
+        for name in names:
+            other.get(name)  # KeyError for a layer the other map lacks
+        if extend_map:
+            self.extend_to_include(other)
+        for name in names:
+            if name not in self._data:
+                self.add(name)
+        if self._resolution == 0.0 or other._resolution == 0.0:
+            return True
+        target = np.ones(self._size, dtype=bool) if overwrite_data else ~self.valid_mask()
+        x, y = self.cell_positions()
+        pts = np.column_stack([x[target], y[target]])
+        idx, inside = other.get_indices(pts)
+        ti = np.nonzero(target)
+        ti = (ti[0][inside], ti[1][inside])
+        oi = (idx[inside, 0], idx[inside, 1])
+        for name in names:
+            values = other._data[name][oi]
+            finite = np.isfinite(values)
+            self._data[name][ti[0][finite], ti[1][finite]] = values[finite]
+        return True
+
+    def extend_to_include(self, other: GridMap) -> bool:
+        """Grow this map (keeping its data and cell alignment) so that it covers ``other``."""
+        if not isinstance(other, GridMap):
+            raise ValueError(f"other must be a GridMap, got {type(other).__name__}")
+        (px, py), (lx, ly) = self._position, self._length
+        (ox, oy), (olx, oly) = other._position, other._length
+        top_x, top_y = px + lx / 2.0, py + ly / 2.0
+        bottom_x, bottom_y = px - lx / 2.0, py - ly / 2.0
+        other_top_x, other_top_y = ox + olx / 2.0, oy + oly / 2.0
+        other_bottom_x, other_bottom_y = ox - olx / 2.0, oy - oly / 2.0
+        new_px, new_py, new_lx, new_ly = px, py, lx, ly
+        resize = False
+        if other_top_x > top_x:
+            new_px += (other_top_x - top_x) / 2.0
+            new_lx += other_top_x - top_x
+            resize = True
+        if other_top_y > top_y:
+            new_py += (other_top_y - top_y) / 2.0
+            new_ly += other_top_y - top_y
+            resize = True
+        if other_bottom_x < bottom_x:
+            new_px -= (bottom_x - other_bottom_x) / 2.0
+            new_lx += bottom_x - other_bottom_x
+            resize = True
+        if other_bottom_y < bottom_y:
+            new_py -= (bottom_y - other_bottom_y) / 2.0
+            new_ly += bottom_y - other_bottom_y
+            resize = True
+        if not resize:
+            return True
+        old = self.copy()
+        r = self._resolution
+        self.set_geometry((new_lx, new_ly), r, (new_px, new_py))
+        # Align the new cells with the old ones (grid_map's arithmetic, kept as is).
+        pos = list(self._position)
+        for axis in (0, 1):
+            shift = math.fmod(pos[axis] - old._position[axis], r)
+            if abs(shift) < r / 2.0:
+                pos[axis] -= shift
+            else:
+                pos[axis] += r - shift
+            if self._size[axis] % 2 != old._size[axis] % 2:
+                pos[axis] += -math.copysign(r / 2.0, shift)
+        self._position = (pos[0], pos[1])
+        # Every cell is empty now, so grid_map's "skip valid cells" never triggers: copy all
+        # layers (NaN included) wherever the cell centre lies in the old map.
+        x, y = self.cell_positions()
+        idx, inside = old.get_indices(np.column_stack([x.ravel(), y.ravel()]))
+        flat = np.flatnonzero(inside)
+        oi = (idx[inside, 0], idx[inside, 1])
+        for name, arr in self._data.items():
+            arr.reshape(-1)[flat] = old._data[name][oi]
+        return True
+
+    def get_transformed_map(
+        self,
+        transform: Any,
+        height_layer: str,
+        new_frame_id: str,
+        sample_ratio: float = 0.0,
+    ) -> GridMap:
+        """Re-grid the map after a rigid 3-D transform (4×4) of the valid ``height_layer`` cells.
+
+        As grid_map's getTransformedMap: the new map is axis-aligned around the transformed
+        corners at the same resolution; each target cell takes the highest transformed point
+        (later cells in storage order win ties) and copies all layers from its source cell.
+        ``sample_ratio`` > 0 also projects four points at ± ratio·resolution around each centre.
+        """
+        t = np.asarray(transform, dtype=np.float64)
+        if t.shape != (4, 4) or not np.isfinite(t).all():
+            raise ValueError(f"transform must be a finite 4x4 matrix, got shape {t.shape}")
+        heights = self.get(height_layer)
+        ratio = float(sample_ratio)
+        if not math.isfinite(ratio) or ratio < 0.0:
+            raise ValueError(f"sample_ratio must be non-negative, got {sample_ratio!r}")
+        if not isinstance(new_frame_id, str):
+            raise ValueError(f"new_frame_id must be a string, got {new_frame_id!r}")
+        rot, trans = t[:3, :3], t[:3, 3]
+        (px, py), (lx, ly) = self._position, self._length
+        hx, hy = lx * 0.5, ly * 0.5
+        corners = np.array(
+            [
+                (px + hx, py + hy, 0.0),
+                (px + hx, py - hy, 0.0),
+                (px - hx, py + hy, 0.0),
+                (px - hx, py - hy, 0.0),
+            ]
+        )
+        edges = corners @ rot.T + trans
+        centre = edges.sum(axis=0) * 0.25
+        half = np.abs(edges - centre).max(axis=0)
+        out = self._empty_like_meta(frame_id=new_frame_id)
+        out._data = {name: np.empty((0, 0), dtype=np.float32) for name in self._data}
+        out.set_geometry((2.0 * half[0], 2.0 * half[1]), self._resolution, centre[:2])
+        # Source cells in grid_map's iteration order (storage, column-major).
+        valid_t = np.isfinite(heights).T
+        jj, ii = np.nonzero(valid_t)
+        x, y = self.cell_positions()
+        z = heights[ii, jj].astype(np.float64)
+        cx, cy = x[ii, jj], y[ii, jj]
+        if ratio > 0.0:
+            d = self._resolution * ratio
+            cx = np.stack([cx, cx - d, cx + d, cx, cx], axis=1).ravel()
+            cy = np.stack([cy, cy, cy, cy - d, cy + d], axis=1).ravel()
+            z = np.repeat(z, 5)
+            ii, jj = np.repeat(ii, 5), np.repeat(jj, 5)
+        pts = np.column_stack([cx, cy, z]) @ rot.T + trans
+        new_idx, inside = out.get_indices(pts[:, :2])
+        order = np.flatnonzero(inside)
+        if order.size == 0:
+            return out
+        tz = pts[order, 2].astype(np.float32)
+        target = new_idx[order, 0] * out._size[1] + new_idx[order, 1]
+        # Winner per target: highest z (compared as stored, float32), then the latest sample.
+        sort = np.lexsort((order, tz, target))
+        target_sorted = target[sort]
+        last = np.ones(sort.size, dtype=bool)
+        last[:-1] = target_sorted[1:] != target_sorted[:-1]
+        win = sort[last]
+        win_targets = target[win]
+        src = (ii[order[win]], jj[order[win]])
+        for name, arr in out._data.items():
+            flat = arr.reshape(-1)
+            flat[win_targets] = tz[win] if name == height_layer else self._data[name][src]
+        return out
 
     # ---------------------------------------------------------------------------------------
     # clearing and copying

@@ -368,3 +368,321 @@ def test_get_indices_bad_shapes():
         m.get_positions(np.zeros((4, 2)))
     with pytest.raises(IndexError):
         m.get_positions([(0, 4)])
+
+
+# ---------------------------------------------------------------------------------------------
+# start index
+
+
+def test_set_start_index_and_convert_to_default():
+    m = make_map((0.3, 0.2), 0.1)
+    m["a"][:] = np.arange(6).reshape(3, 2)
+    assert m.is_default_start_index()
+    m.set_start_index((1, 1))
+    assert not m.is_default_start_index()
+    # buffer (1, 1) now holds unwrapped (0, 0): value 3; unwrapped order rolls by (−1, −1)
+    assert m.get_unwrapped("a").tolist() == [[3, 2], [5, 4], [1, 0]]
+    view = m["a"]
+    m.convert_to_default_start_index()
+    assert m.is_default_start_index()
+    assert m["a"] is view
+    assert m["a"].tolist() == [[3, 2], [5, 4], [1, 0]]
+    with pytest.raises(ValueError, match="index"):
+        m.set_start_index((3, 0))
+
+
+# ---------------------------------------------------------------------------------------------
+# submaps
+
+
+def test_get_submap_hand_computed():
+    # 4×4 cells at 1 m centred at 0: cell i covers x ∈ (1 − i, 2 − i].
+    m = make_map((4.0, 4.0), 1.0)
+    m["a"][:] = np.arange(16).reshape(4, 4)
+    m.frame_id, m.timestamp = "map", 42
+    m.set_basic_layers(["a"])
+    sub = m.get_submap((0.5, -0.5), (1.5, 1.5))
+    # corners (1.25, 0.25) → cell (0, 1); (−0.25, −1.25) → cell (2, 3)
+    assert sub.size.tolist() == [3, 3]
+    assert sub.position.tolist() == [0.5, -0.5]
+    assert sub.length.tolist() == [3.0, 3.0]
+    assert sub["a"].tolist() == [[1, 2, 3], [5, 6, 7], [9, 10, 11]]
+    assert sub.is_default_start_index()
+    assert (sub.frame_id, sub.timestamp, sub.basic_layers) == ("map", 42, ["a"])
+    sub["a"][0, 0] = -1.0
+    assert m["a"][0, 1] == 1.0  # deep copy
+
+
+def test_get_submap_on_wrapped_map_hand_computed():
+    m = make_map((4.0, 4.0), 1.0)
+    m["a"][:] = np.arange(16).reshape(4, 4)
+    m.move((1.0, 1.0))  # start index (3, 3); x ∈ (−1, 3]: row 3 / column 3 are new (NaN)
+    m["a"][3, :] = 100 + np.arange(4)
+    m["a"][:, 3] = 200 + np.arange(4)
+    # corners x = 2 (max edge of unwrapped cell 1, which covers (1, 2]) and x = 0 (cell 3):
+    # unwrapped 1..3 → buffer rows/cols 0..2, no wrap
+    sub = m.get_submap((1.0, 1.0), (2.0, 2.0))
+    assert sub["a"].tolist() == [[0, 1, 2], [4, 5, 6], [8, 9, 10]]
+    # corners 3 → unwrapped 0, 1 → unwrapped 2: buffer rows/cols 3, 0, 1 (wraps on both axes)
+    sub = m.get_submap((2.0, 2.0), (2.0, 2.0))
+    assert sub["a"].tolist() == [[203, 100, 101], [200, 0, 1], [201, 4, 5]]
+    # corners away from cell edges: (2.7, 2.7) → unwrapped 0, (1.3, 1.3) → unwrapped 1
+    sub = m.get_submap((2.0, 2.0), (1.4, 1.4))
+    assert sub["a"].tolist() == [[203, 100], [200, 0]]
+    assert sub.position.tolist() == [2.0, 2.0]
+
+
+def test_get_submap_failures():
+    m = make_map((4.0, 4.0), 1.0)
+    with pytest.raises(ValueError, match="submap"):
+        m.get_submap((5.0, 0.0), (1.0, 1.0))  # centre outside the map
+    with pytest.raises(ValueError, match="length"):
+        m.get_submap((0.0, 0.0), (-1.0, 1.0))
+    with pytest.raises(ValueError, match="position"):
+        m.get_submap((np.nan, 0.0), (1.0, 1.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(2, 14),
+    st.integers(2, 14),
+    st.tuples(st.integers(-20, 20), st.integers(-20, 20)),
+    st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5)),
+    st.tuples(st.floats(0.0, 2.0), st.floats(0.0, 2.0)),
+)
+def test_get_submap_equals_cells_read_one_by_one(n0, n1, shift, centre, length):
+    r = 0.2
+    m = GridMap(["a", "b"])
+    m.set_geometry((n0 * r, n1 * r), r, (0.1, -0.3))
+    m["a"][:] = np.arange(n0 * n1).reshape(n0, n1)
+    m["b"][:] = 1.0
+    m.move((0.1 + shift[0] * 0.1, -0.3 + shift[1] * 0.1))
+    pos = (m.position[0] + centre[0] * m.length[0] / 3, m.position[1] + centre[1] * m.length[1] / 3)
+    if not m.is_inside(pos):
+        with pytest.raises(ValueError):
+            m.get_submap(pos, length)
+        return
+    try:
+        sub = m.get_submap(pos, length)
+    except ValueError:
+        # grid_map fails only when the rounded corners exclude the centre: it lies on a cell edge
+        frac = (np.asarray(pos) - m.position + m.length / 2) / r
+        assert np.abs(frac - np.round(frac)).min() < 1e-6
+        return
+    assert sub.resolution == r
+    assert (sub.size <= m.size).all()
+    for i in range(sub.size[0]):
+        for j in range(sub.size[1]):
+            p = sub.get_position((i, j))
+            k = m.get_index(p)
+            assert k is not None
+            for layer in ("a", "b"):
+                assert np.array_equal(sub.at(layer, (i, j)), m.at(layer, k), equal_nan=True)
+    # The submap covers the requested rectangle clipped to the map (up to rounding at its edges).
+    top = np.minimum(np.asarray(pos) + np.asarray(length) / 2, m.position + m.length / 2)
+    bottom = np.maximum(np.asarray(pos) - np.asarray(length) / 2, m.position - m.length / 2)
+    assert (sub.position + sub.length / 2 >= top - 1e-9).all()
+    assert (sub.position - sub.length / 2 <= bottom + 1e-9).all()
+
+
+# ---------------------------------------------------------------------------------------------
+# other cell queries
+
+
+def test_get_position3_and_vector():
+    m = make_map((1.25, 1.0), 0.25, (1.0, 2.0), layers=("h", "nx", "ny", "nz"))
+    m["h"][1, 2] = 3.5
+    assert m.get_position3("h", (1, 2)).tolist() == [1.25, 1.875, 3.5]
+    assert m.get_position3("h", (0, 0)) is None
+    m["nx"][0, 0], m["ny"][0, 0], m["nz"][0, 0] = 0.0, 0.6, 0.8
+    assert np.allclose(m.get_vector("n", (0, 0)), (0.0, 0.6, 0.8))
+    assert m.get_vector("n", (1, 1)) is None
+    with pytest.raises(KeyError):
+        m.get_vector("q", (0, 0))
+    with pytest.raises(IndexError):
+        m.get_position3("h", (9, 0))
+
+
+def test_get_closest_position_in_map():
+    m = make_map((1.25, 1.0), 0.25, (1.0, 2.0))  # x ∈ (0.375, 1.625], y ∈ (1.5, 2.5]
+    assert m.get_closest_position_in_map((1.0, 2.0)).tolist() == [1.0, 2.0]
+    eps = np.finfo(float).eps
+    out = m.get_closest_position_in_map((5.0, 0.0))
+    assert out.tolist() == [1.625 - eps, 1.5 + eps]
+    assert m.get_index(out).tolist() == [0, 3]
+    out = m.get_closest_position_in_map((-5.0, 9.0))
+    assert out.tolist() == [0.375 + eps, 2.5 - eps]
+    assert m.is_inside(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# combining maps
+
+
+def test_extend_to_include_hand_computed():
+    m = make_map((2.0, 2.0), 1.0, (0.0, 0.0))  # x ∈ (−1, 1]
+    m["a"][:] = np.arange(4).reshape(2, 2)
+    other = make_map((2.0, 2.0), 1.0, (2.0, 0.0))  # x ∈ (1, 3]
+    assert m.extend_to_include(other)
+    # x grows to (−1, 3]: length 4, centre 1; y unchanged
+    assert m.size.tolist() == [4, 2]
+    assert m.position.tolist() == [1.0, 0.0]
+    assert m.start_index.tolist() == [0, 0]
+    # old cells (x = 0.5, −0.5) are unwrapped rows 2, 3; new rows 0, 1 are empty
+    assert np.isnan(m["a"][:2]).all()
+    assert m["a"][2:].tolist() == [[0, 1], [2, 3]]
+    # already covering: nothing changes
+    before = m.copy()
+    assert m.extend_to_include(make_map((1.0, 1.0), 1.0, (0.5, 0.5)))
+    assert m.size.tolist() == before.size.tolist()
+    assert np.array_equal(m["a"], before["a"], equal_nan=True)
+
+
+def test_extend_to_include_keeps_cell_alignment():
+    m = make_map((1.0, 1.0), 0.25, (0.0, 0.0))
+    m["a"][:] = 7.0
+    other = make_map((1.0, 1.0), 0.25, (1.1, -0.6))  # x ∈ (0.6, 1.6], y ∈ (−1.1, −0.1]
+    m.extend_to_include(other)
+    # By hand (grid_map's arithmetic): length (2.1, 1.6) at (0.55, −0.3) → 8×6 cells; the centre
+    # snaps to the old lattice: (0.5, −0.25). (As in grid_map, rounding the size down leaves
+    # the last 0.1 m of `other` outside.)
+    assert m.size.tolist() == [8, 6]
+    assert np.allclose(m.position, (0.5, -0.25))
+    x, y = m.cell_positions()
+    for v in (x, y):
+        frac = np.abs((v - 0.125) / 0.25 - np.round((v - 0.125) / 0.25))
+        assert frac.max() < 1e-9
+    assert np.nansum(m["a"]) == 7.0 * 16
+    assert (m["a"][(np.abs(x) < 0.5) & (np.abs(y) < 0.5)] == 7.0).all()
+
+
+def test_add_data_from():
+    base = make_map((2.0, 2.0), 1.0, (0.0, 0.0), layers=("a",))
+    base.set_basic_layers(["a"])
+    base["a"][0, 0] = 5.0  # valid cell at (0.5, 0.5)
+    other = make_map((2.0, 2.0), 1.0, (1.0, 0.0), layers=("a", "b"))  # x ∈ (0, 2]
+    other["a"][:] = 9.0
+    other["a"][1, 1] = np.nan  # cell centred (0.5, −0.5) in other
+    other["b"][:] = 2.0
+    out = base.copy()
+    assert out.add_data_from(other, extend_map=False, overwrite_data=False, copy_all_layers=True)
+    assert out.layers == ["a", "b"]
+    # base cells with x = 0.5 lie in other; (0,0) is valid and kept; (0,1) ← other's (1,1) = NaN
+    assert out["a"][0].tolist()[0] == 5.0
+    assert np.isnan(out["a"][0, 1])
+    assert np.isnan(out["a"][1]).all()  # x = −0.5 is outside other
+    assert np.isnan(out["b"][0, 0])  # a valid cell is skipped entirely without overwrite_data
+    assert out["b"][0, 1] == 2.0
+    over = base.copy()
+    over.add_data_from(
+        other, extend_map=False, overwrite_data=True, copy_all_layers=False, layers=["a"]
+    )
+    assert over.layers == ["a"]
+    assert over["a"][0, 0] == 9.0
+    ext = base.copy()
+    ext.add_data_from(other, extend_map=True, overwrite_data=False, copy_all_layers=True)
+    assert ext.size.tolist() == [3, 2]
+    assert np.nansum(ext["b"]) == 2.0 * 3  # 4 cell centres lie in other, one is valid already
+    with pytest.raises(KeyError):
+        base.copy().add_data_from(other, False, False, False, layers=["zz"])
+
+
+# ---------------------------------------------------------------------------------------------
+# transformed map
+
+
+def _transform(yaw=0.0, t=(0.0, 0.0, 0.0)):
+    c, s = math.cos(yaw), math.sin(yaw)
+    out = np.eye(4)
+    out[:2, :2] = [[c, -s], [s, c]]
+    out[:3, 3] = t
+    return out
+
+
+def test_get_transformed_map_translation():
+    m = make_map((1.0, 0.5), 0.25, (0.0, 0.0), layers=("h", "c"))
+    m["h"][:] = np.arange(8).reshape(4, 2)
+    m["c"][:] = 10 + np.arange(8).reshape(4, 2)
+    m["h"][3, 1] = np.nan
+    out = m.get_transformed_map(_transform(t=(2.0, -1.0, 0.5)), "h", "world")
+    assert out.frame_id == "world"
+    assert out.size.tolist() == [4, 2]
+    assert np.allclose(out.position, (2.0, -1.0))
+    expected = np.arange(8).reshape(4, 2) + 0.5
+    expected[3, 1] = np.nan
+    assert np.array_equal(out["h"], expected.astype(np.float32), equal_nan=True)
+    assert out["c"][0].tolist() == [10, 11]
+    assert np.isnan(out["c"][3, 1])  # invalid height: not transferred
+
+
+def test_get_transformed_map_rotation_quarter_turn():
+    m = make_map((1.0, 0.5), 0.25, (0.0, 0.0), layers=("h",))  # 4×2
+    m["h"][:] = np.arange(8).reshape(4, 2)
+    out = m.get_transformed_map(_transform(yaw=math.pi / 2), "h", "rot")
+    assert out.size.tolist() == [2, 4]
+    # cell (0, 0) of m is at (0.375, 0.125) → (−0.125, 0.375): out's cell (1, 0)
+    assert out.at("h", out.get_index((-0.125, 0.375))) == 0.0
+    # m's (3, 1) at (−0.375, −0.125) → (0.125, −0.375)
+    assert out.at("h", out.get_index((0.125, -0.375))) == 7.0
+    assert np.isfinite(out["h"]).all()
+
+
+def _reference_transformed(m, t, layer, ratio):
+    """grid_map's getTransformedMap loop, cell by cell, as the reference."""
+    out = GridMap(m.layers)
+    corners = [
+        t @ (m.position[0] + sx * m.length[0] / 2, m.position[1] + sy * m.length[1] / 2, 0, 1)
+        for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1))
+    ]
+    centre = sum(c[:3] for c in corners) * 0.25
+    half = np.max([np.abs(c[:3] - centre) for c in corners], axis=0)
+    out.set_geometry(2 * half[:2], m.resolution, centre[:2])
+    n0, n1 = m.size
+    for j in range(n1):
+        for i in range(n0):  # storage order: column-major
+            p3 = m.get_position3(layer, (i, j))
+            if p3 is None:
+                continue
+            d = m.resolution * ratio
+            offsets = [(0, 0), (-d, 0), (d, 0), (0, -d), (0, d)] if ratio > 0 else [(0, 0)]
+            for dx, dy in offsets:
+                q = t @ (p3[0] + dx, p3[1] + dy, p3[2], 1.0)
+                k = out.get_index(q[:2])
+                if k is None:
+                    continue
+                existing = out.at(layer, k)
+                if not np.isnan(existing) and existing > q[2]:
+                    continue
+                for name in m.layers:
+                    out[name][tuple(k)] = q[2] if name == layer else m.at(name, (i, j))
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.floats(-np.pi, np.pi), st.floats(-0.6, 0.6), st.integers(0, 1000), st.sampled_from([0, 0.6])
+)
+def test_get_transformed_map_matches_reference(yaw, pitch, seed, ratio):
+    rng = np.random.default_rng(seed)
+    m = make_map((1.0, 0.75), 0.125, (0.3, -0.2), layers=("h", "id"))
+    m["h"][:] = rng.normal(0.0, 0.2, m.size)
+    m["h"][rng.random(m.size) < 0.1] = np.nan
+    m["id"][:] = np.arange(m.size.prod()).reshape(m.size)
+    m.move((0.55, -0.1))
+    t = _transform(yaw, (0.2, 0.1, 0.3))
+    c, s = math.cos(pitch), math.sin(pitch)
+    t[:3, :3] = t[:3, :3] @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    out = m.get_transformed_map(t, "h", "f", sample_ratio=ratio)
+    ref = _reference_transformed(m, t, "h", ratio)
+    assert out.size.tolist() == ref.size.tolist()
+    assert np.allclose(out.position, ref.position)
+    assert np.allclose(out["h"], ref["h"], equal_nan=True, atol=1e-6)
+    assert np.array_equal(out["id"], ref["id"], equal_nan=True)
+
+
+def test_get_transformed_map_bad_input():
+    m = make_map((0.5, 0.25), 0.25, (0.0, 0.0), layers=("h",))
+    with pytest.raises(ValueError, match="transform"):
+        m.get_transformed_map(np.eye(3), "h", "f")
+    with pytest.raises(KeyError):
+        m.get_transformed_map(np.eye(4), "zz", "f")
