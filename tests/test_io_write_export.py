@@ -1,0 +1,234 @@
+"""``gridmap export`` end to end through click's CliRunner; outputs read back independently."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+from rosbags.highlevel import AnyReader
+
+from gridmap.grid_map import GridMap
+from gridmap.io.grid_map_msg import GRID_MAP_MSGTYPE, grid_map_to_message, message_to_grid_map
+from gridmap.io.images import grid_map_from_image
+from gridmap.io.npz import load_npz
+from gridmap.io.typestore import get_typestore
+from gridmap.io.writer import BagWriter
+from gridmap_cli.main import cli
+
+
+def _run(*args: str | Path):
+    return CliRunner().invoke(cli, ["export", *map(str, args)])
+
+
+def _messages(path: Path, version: int) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=get_typestore(version)) as reader:
+        for connection, stamp, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            out.setdefault(connection.topic, []).append((stamp, connection.msgtype, msg))
+    return out
+
+
+def _raw_messages(path: Path) -> list[bytes]:
+    with AnyReader([path]) as reader:
+        return [bytes(raw) for _, _, raw in reader.messages()]
+
+
+def _map(k: int) -> GridMap:
+    m = GridMap(["elevation", "variance"])
+    m.set_geometry((0.6, 0.4), 0.1, (k * 0.1, 0.0))
+    m["elevation"][:] = np.arange(24, dtype=np.float32).reshape(6, 4) + k
+    m["elevation"][1, 2] = np.nan
+    m["variance"][:] = 0.01 * k
+    m.frame_id = "odom"
+    m.timestamp = (k + 1) * 1_000_000_000
+    return m
+
+
+@pytest.fixture
+def multi_log(tmp_path: Path) -> Path:
+    """A ROS 2 log: 3 maps on /a, 1 map on /b."""
+    path = tmp_path / "multi.mcap"
+    with BagWriter(path) as bag:
+        for k in range(3):
+            bag.write("/a", (k + 1) * 10**9, grid_map_to_message(_map(k), bag.typestore))
+        bag.write("/b", 5 * 10**9, grid_map_to_message(_map(9), bag.typestore))
+    return path
+
+
+def test_demo_bag_to_everything(shared_data: Path, tmp_path: Path) -> None:
+    demo = shared_data / "real" / "grid_map_demo.bag"
+    result = _run(
+        demo,
+        "--png", tmp_path / "png",
+        "--bag", tmp_path / "ros2",
+        "--occupancy-grid", "--pointcloud", "--foxglove-grid",
+        "--npz", tmp_path / "m.npz",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    original = message_to_grid_map(_messages(demo, 1)["/grid_map"][0][2])
+    elevation = original.get_unwrapped("elevation")
+
+    with Image.open(tmp_path / "png" / "elevation.png") as pil:
+        pixels = np.asarray(pil)
+    assert pixels.shape == (40, 120) and pixels.dtype == np.uint16
+    np.testing.assert_array_equal(pixels == 0, np.isnan(elevation))
+
+    got = _messages(tmp_path / "ros2", 2)
+    assert sorted(got) == [
+        "/grid_map",
+        "/grid_map/foxglove_grid",
+        "/grid_map/occupancy_grid",
+        "/grid_map/point_cloud",
+    ]
+    (_stamp, msgtype, msg) = got["/grid_map"][0]
+    assert msgtype == GRID_MAP_MSGTYPE and hasattr(msg, "header")  # ROS 2 layout
+    converted = message_to_grid_map(msg)
+    assert converted["elevation"].tobytes() == original["elevation"].tobytes()
+    cloud = got["/grid_map/point_cloud"][0][2]
+    assert cloud.width == np.isfinite(elevation).sum()
+    occupancy = got["/grid_map/occupancy_grid"][0][2]
+    assert (occupancy.info.width, occupancy.info.height) == (40, 120)
+    assert (np.asarray(occupancy.data) == -1).sum() == np.isnan(elevation).sum()
+
+    (from_npz,) = load_npz(tmp_path / "m.npz")
+    np.testing.assert_array_equal(from_npz.get_unwrapped("elevation"), elevation)
+    assert from_npz.frame_id == "map" and from_npz.timestamp == original.timestamp
+
+
+def test_ros1_to_ros2_and_back_is_byte_exact(shared_data: Path, tmp_path: Path) -> None:
+    demo = shared_data / "real" / "grid_map_demo.bag"
+    assert _run(demo, "--bag", tmp_path / "two.db3").exit_code == 0
+    result = _run(tmp_path / "two.db3", "--bag", tmp_path / "back.bag")
+    assert result.exit_code == 0, result.output
+    assert _raw_messages(tmp_path / "back.bag") == _raw_messages(demo)
+
+
+def test_topic_choice_and_selection(multi_log: Path, tmp_path: Path) -> None:
+    result = _run(multi_log, "--npz", tmp_path / "x.npz")
+    assert result.exit_code == 1
+    assert "several GridMap topics (/a, /b); choose one with --topic" in result.output
+    assert not (tmp_path / "x.npz").exists()
+
+    result = _run(
+        multi_log, "--topic", "/a", "--all", "--png", tmp_path / "png", "--layer", "elevation"
+    )
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
+        "elevation_00000.png",
+        "elevation_00001.png",
+        "elevation_00002.png",
+    ]
+
+    result = _run(multi_log, "--topic", "/a", "--range", "1:", "--npz", tmp_path / "r.npz")
+    assert result.exit_code == 0, result.output
+    maps = load_npz(tmp_path / "r.npz")
+    assert [m.timestamp for m in maps] == [2 * 10**9, 3 * 10**9]
+    np.testing.assert_array_equal(
+        maps[0].get_unwrapped("elevation"), _map(1).get_unwrapped("elevation")
+    )
+
+    result = _run(multi_log, "--topic", "/a", "--bag", tmp_path / "one.bag")  # default: the last
+    assert result.exit_code == 0, result.output
+    ((stamp, _, msg),) = _messages(tmp_path / "one.bag", 1)["/a"]
+    assert stamp == 3 * 10**9 and msg.info.header.stamp.sec == 3  # ROS 1 layout
+
+    result = _run(multi_log, "--topic", "/a", "--index", "5", "--npz", tmp_path / "y.npz")
+    assert result.exit_code != 0 and "--index 5 is outside the 3 messages" in result.output
+    result = _run(multi_log, "--topic", "/nope", "--npz", tmp_path / "y.npz")
+    assert result.exit_code == 1 and "no topic /nope (GridMap topics: /a, /b)" in result.output
+    result = _run(multi_log, "--topic", "/b", "--layer", "height", "--npz", tmp_path / "y.npz")
+    assert (
+        result.exit_code == 1 and "no layer height (layers: elevation, variance)" in result.output
+    )
+
+
+def test_refuses_to_overwrite(multi_log: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out.bag"
+    args = (multi_log, "--topic", "/b", "--bag", out, "--png", tmp_path / "png")
+    assert _run(*args).exit_code == 0
+    before = out.read_bytes()
+    result = _run(*args)
+    assert result.exit_code == 1
+    assert (
+        result.output.strip().splitlines()[-1]
+        == f"Error: {out} exists; pass --overwrite to replace it"
+    )
+    assert out.read_bytes() == before
+    result = _run(*args, "--overwrite")
+    assert result.exit_code == 0, result.output
+
+
+def test_failure_mid_export_leaves_no_bag(
+    multi_log: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from gridmap.io import conversions
+
+    calls = []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("disk on fire")
+        return original(*args, **kwargs)
+
+    original = conversions.to_point_cloud
+    monkeypatch.setattr(conversions, "to_point_cloud", failing)
+    result = _run(multi_log, "--topic", "/a", "--all", "--bag", tmp_path / "out", "--pointcloud")
+    assert result.exit_code != 0 and len(calls) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["multi.mcap"]  # no bag, no temporary
+
+
+def test_image_to_bag(shared_data: Path, tmp_path: Path) -> None:
+    terrain = shared_data / "real" / "grid_map_terrain.png"
+    result = _run(
+        terrain, "--resolution", "0.03", "--min", "-0.5", "--max", "1.0", "--position", "1", "2",
+        "--color", "--bag", tmp_path / "terrain.bag", "--png", tmp_path / "png",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    ((_stamp, _, msg),) = _messages(tmp_path / "terrain.bag", 1)["/grid_map"]
+    m = message_to_grid_map(msg)
+    expected = grid_map_from_image(terrain, 0.03, -0.5, 1.0, (1.0, 2.0), color_layer="color")
+    assert m.layers == ["elevation", "color"]
+    np.testing.assert_allclose(m.position, (1.0, 2.0))
+    assert m["elevation"].tobytes() == expected["elevation"].tobytes()
+    assert m["color"].tobytes() == expected["color"].tobytes()
+    assert sorted(p.name for p in (tmp_path / "png").iterdir()) == ["color.png", "elevation.png"]
+
+    # the gridmap-written PNG carries its geometry and range: no options needed to read it back
+    result = _run(tmp_path / "png" / "elevation.png", "--npz", tmp_path / "again.npz")
+    assert result.exit_code == 0, result.output
+    (again,) = load_npz(tmp_path / "again.npz")
+    np.testing.assert_allclose(again.position, (1.0, 2.0))
+    step = 1.5 / 65534
+    diff = np.abs(again.get_unwrapped("elevation") - expected.get_unwrapped("elevation"))
+    assert np.nanmax(diff) <= step / 2 + 1e-6
+    np.testing.assert_array_equal(np.isnan(diff), np.isnan(expected.get_unwrapped("elevation")))
+
+
+def test_image_needs_resolution_and_range(tmp_path: Path) -> None:
+    path = tmp_path / "plain.png"
+    Image.fromarray(np.zeros((3, 2), dtype=np.uint8)).save(path)
+    result = _run(path, "--bag", tmp_path / "x.bag")
+    assert result.exit_code == 1 and "resolution" in result.output
+    result = _run(path, "--resolution", "0.1", "--bag", tmp_path / "x.bag")
+    assert result.exit_code == 1 and "--min and --max" in result.output
+    assert not (tmp_path / "x.bag").exists()
+
+
+def test_usage_errors(multi_log: Path, tmp_path: Path) -> None:
+    result = _run(multi_log, "--topic", "/a")
+    assert result.exit_code == 2 and "nothing to export" in result.output
+    result = _run(multi_log, "--topic", "/a", "--all", "--index", "0", "--npz", tmp_path / "z.npz")
+    assert result.exit_code == 2 and "only one of --index, --all and --range" in result.output
+    result = _run(multi_log, "--pointcloud", "--npz", tmp_path / "z.npz")
+    assert result.exit_code == 2 and "need --bag" in result.output
+    not_a_log = tmp_path / "notes.txt"
+    not_a_log.write_text("hello")
+    result = _run(not_a_log, "--npz", tmp_path / "z.npz")
+    assert (
+        result.exit_code == 1 and "notes.txt" in result.output and "Traceback" not in result.output
+    )
