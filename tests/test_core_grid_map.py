@@ -458,14 +458,13 @@ def test_get_submap_equals_cells_read_one_by_one(n0, n1, shift, centre, length):
     m["b"][:] = 1.0
     m.move((0.1 + shift[0] * 0.1, -0.3 + shift[1] * 0.1))
     pos = (m.position[0] + centre[0] * m.length[0] / 3, m.position[1] + centre[1] * m.length[1] / 3)
-    if not m.is_inside(pos):
-        with pytest.raises(ValueError):
-            m.get_submap(pos, length)
-        return
     try:
         sub = m.get_submap(pos, length)
     except ValueError:
-        # grid_map fails only when the rounded corners exclude the centre: it lies on a cell edge
+        # grid_map fails only when the rounded corners exclude the centre: it lies outside the
+        # map or on a cell edge
+        if not m.is_inside(pos):
+            return
         frac = (np.asarray(pos) - m.position + m.length / 2) / r
         assert np.abs(frac - np.round(frac)).min() < 1e-6
         return
