@@ -23,6 +23,7 @@ _EXPORTS = {
     "log_transform": "rerun_logging",
     "log_scalars": "rerun_logging",
     "log_text": "rerun_logging",
+    "log_series_style": "rerun_logging",
     "replay_blueprint": "blueprints",
     "demo_blueprint": "blueprints",
     "load_visualization_config": "visualizations",
@@ -34,7 +35,7 @@ _EXPORTS = {
     "apply_colormap": "colormaps",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = list(_EXPORTS)
 
 
 def __getattr__(name: str) -> Any:

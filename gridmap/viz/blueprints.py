@@ -13,13 +13,14 @@ def map_3d_view(
     origin: str = "world",
     name: str = "3-D",
     eye: tuple[Sequence[float], Sequence[float]] | None = None,
-    exclude: Sequence[str] = ("world/**/layers/**",),
+    exclude: Sequence[str] = (),
 ) -> rrb.Spatial3DView:
-    """A 3-D view of ``origin`` with a z-up orbit camera, the 2-D layer images left out.
+    """A 3-D view of ``origin`` with a z-up orbit camera, leaving out the ``exclude`` subtrees
+    (e.g. the maps' 2-D layer images, ``world/map/layers``).
 
     ``eye`` = (camera position, look target) in the origin's frame; default: Rerun's auto view.
     """
-    contents = ["+ $origin/**", *(f"- {pattern}" for pattern in exclude)]
+    contents = ["+ $origin/**", *(f"- {path}/**" for path in exclude)]
     eye_controls = None
     if eye is not None:
         eye_controls = rrb.EyeControls3D(
@@ -59,11 +60,13 @@ def replay_blueprint(
     right.append(rrb.TimeSeriesView(origin=stats_path, name="timings and counts"))
     return rrb.Blueprint(
         rrb.Horizontal(
-            map_3d_view("world", "map, cloud and robot", eye),
+            map_3d_view(
+                "world", "map, cloud and robot", eye, [f"{path}/layers" for path in map_paths]
+            ),
             rrb.Vertical(*right, row_shares=[3, 2] if tabs else None),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=timeline, state="collapsed"),
+        rrb.TimePanel(timeline=timeline, state="collapsed", play_state="following"),
         collapse_panels=True,
     )
 
@@ -78,8 +81,13 @@ def demo_blueprint(
     text_path: str | None = "description",
 ) -> rrb.Blueprint:
     """Layout for the demos: 3-D view left; layer images (and stats, description) right."""
-    right: list[rrb.Container | rrb.View] = layer_views(map_path, layers)
-    shares = [3.0] * len(right)
+    views = layer_views(map_path, layers)
+    right: list[rrb.Container | rrb.View] = []
+    shares: list[float] = []
+    if len(views) == 1:
+        right, shares = views, [3.0]
+    elif views:
+        right, shares = [rrb.Grid(*views, grid_columns=2 if len(views) > 2 else 1)], [4.0]
     if stats_path is not None:
         right.append(rrb.TimeSeriesView(origin=stats_path, name=stats_path))
         shares.append(2.0)
@@ -88,10 +96,10 @@ def demo_blueprint(
         shares.append(1.5)
     return rrb.Blueprint(
         rrb.Horizontal(
-            map_3d_view("world", "3-D", eye),
+            map_3d_view("world", "3-D", eye, [f"{map_path}/layers"]),
             rrb.Vertical(*right, row_shares=shares),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=timeline, state="collapsed"),
+        rrb.TimePanel(timeline=timeline, state="collapsed", play_state="following"),
         collapse_panels=True,
     )

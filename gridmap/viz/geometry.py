@@ -91,8 +91,10 @@ def height_field_mesh(
 def _normals(heights: np.ndarray, resolution: float) -> np.ndarray:
     """Unit surface normals from central differences; (0, 0, 1) where undefined."""
     nx, ny = heights.shape
-    dz_di = np.gradient(heights, axis=0) if nx > 1 else np.zeros_like(heights)
-    dz_dj = np.gradient(heights, axis=1) if ny > 1 else np.zeros_like(heights)
+    heights = np.where(np.isfinite(heights), heights, np.nan)
+    with np.errstate(invalid="ignore"):
+        dz_di = np.gradient(heights, axis=0) if nx > 1 else np.zeros_like(heights)
+        dz_dj = np.gradient(heights, axis=1) if ny > 1 else np.zeros_like(heights)
     # i and j run along −x and −y, so dz/dx = −dz/di / r.
     normals = np.stack([dz_di / resolution, dz_dj / resolution, np.ones_like(heights)], axis=-1)
     normals[~np.isfinite(normals).all(axis=-1)] = (0.0, 0.0, 1.0)

@@ -48,7 +48,9 @@ def new_recording(
 ) -> rr.RecordingStream:
     """A new recording stream, saved to ``path`` when given (with ``blueprint`` as its default).
 
-    The ``world`` entity is declared right-handed with z up, as in ROS.
+    The ``world`` entity is declared right-handed with z up, as in ROS. Rerun's automatic
+    ``log_time``/``log_tick`` timelines are off, so call :func:`set_time` before logging
+    anything that changes: a row logged before any time is *static* and hides later rows.
     """
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
     # Rerun stamps every row with its own wall-clock "log_time" and "log_tick", which would
@@ -160,7 +162,11 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
     if region:
         rec.log(
             f"{entity_path}/region",
-            rr.LineStrips3D([map_border(grid_map)], radii=0.5 * float(grid_map.resolution) * 0.3),
+            rr.LineStrips3D(
+                [map_border(grid_map)],
+                radii=0.1 * float(grid_map.resolution),
+                colors=[(200, 200, 200, 255)],
+            ),
         )
     if images:
         ranges = dict(layer_ranges or {})
@@ -370,6 +376,21 @@ def log_scalars(
     """Log each named value as rr.Scalars at ``{prefix}/{name}`` (a time-series plot)."""
     for name, value in scalars.items():
         rec.log(f"{prefix}/{name}" if prefix else name, rr.Scalars([float(value)]))
+
+
+def log_series_style(
+    rec: rr.RecordingStream,
+    entity_path: str,
+    color: tuple[int, int, int] | tuple[int, int, int, int],
+    name: str | None = None,
+    width: float = 2.0,
+) -> None:
+    """Fix a time series' colour, width and legend name (static, log once)."""
+    rec.log(
+        entity_path,
+        rr.SeriesLines(colors=[color], widths=[width], names=[name] if name else None),
+        static=True,
+    )
 
 
 def log_text(rec: rr.RecordingStream, entity_path: str, text: str, static: bool = True) -> None:

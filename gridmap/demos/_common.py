@@ -1,0 +1,69 @@
+"""What every demo shares: its result, opening its recording, a command-line entry point."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gridmap.errors import GridMapError, OutputError
+
+logger = logging.getLogger(__name__)
+
+SIM_TIMELINE = "sim_time"
+
+
+@dataclass
+class DemoResult:
+    """What a demo did: the lines it reports, its final map, figures per step, the .rrd."""
+
+    name: str
+    lines: list[str] = field(default_factory=list)
+    grid_map: Any = None
+    figures: dict[str, list[float]] = field(default_factory=dict)
+    rrd: Path | None = None
+
+    def report(self, line: str) -> None:
+        """Add a line to the report (also logged at INFO)."""
+        logger.info("%s: %s", self.name, line)
+        self.lines.append(line)
+
+
+def check_output(path: str | Path | None, overwrite: bool) -> Path | None:
+    """The output path; OutputError if it exists without ``overwrite`` or its folder is missing."""
+    if path is None:
+        return None
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise OutputError(f"{path}: exists; pass --overwrite to replace it")
+    if not path.parent.is_dir():
+        raise OutputError(f"{path}: folder {path.parent} does not exist")
+    return path
+
+
+def main_for(
+    run: Callable[..., DemoResult],
+    description: str,
+    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None,
+    argv: Sequence[str] | None = None,
+) -> int:
+    """Run a demo from the command line (``python -m gridmap.demos.NAME --rrd out.rrd``)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--rrd", default=None, help="write the Rerun recording here")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --rrd")
+    if add_arguments is not None:
+        add_arguments(parser)
+    options = vars(parser.parse_args(argv))
+    try:
+        result = run(**options)
+    except GridMapError as error:
+        parser.exit(1, f"error: {error}\n")
+    for line in result.lines:
+        sys.stdout.write(line + "\n")
+    if result.rrd is not None:
+        sys.stdout.write(f"recording written to {result.rrd}\n")
+    return 0
