@@ -1,0 +1,762 @@
+"""Iterators over the cells of a grid map, in grid_map's order, with vectorized fast paths.
+
+Every iterator takes a snapshot of the map's geometry when it is created (as grid_map's do),
+can be iterated any number of times, yields buffer index tuples ``(i, j)`` and offers
+``indices()`` → (N, 2) int array in the same order and ``mask()`` → bool array of shape
+``size`` in buffer order. Both are computed with whole-array numpy operations over the
+region's bounding submap; iterating in Python simply walks ``indices()``.
+
+Orders (identical to grid_map_core):
+
+* :class:`GridMapIterator` walks the storage in column-major order (i fastest).
+* :class:`SubmapIterator`, :class:`CircleIterator`, :class:`EllipseIterator` and
+  :class:`PolygonIterator` walk their bounding submap row by row (j fastest) in unwrapped
+  order and keep the cells whose centre is inside the shape.
+* :class:`LineIterator` is Bresenham's line in unwrapped index space from the start cell to
+  the end cell, both included; positions outside the map are first moved along the line
+  into it, as grid_map does.
+* :class:`SpiralIterator` yields the centre cell, then rings of growing index distance.
+* :class:`SlidingWindowIterator` walks like :class:`GridMapIterator` and also yields the
+  window of layer data around each cell.
+
+Where grid_map has a bug (spiral on a moved map, the ellipse's oversized bounding box, an
+empty spiral ring), the correct behaviour is implemented; see docs/divergences.md.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gridmap import geometry as _geometry
+from gridmap.polygon import Polygon
+
+if TYPE_CHECKING:
+    from gridmap.geometry import BufferRegion
+    from gridmap.grid_map import GridMap
+
+__all__ = [
+    "CircleIterator",
+    "EllipseIterator",
+    "GridMapIterator",
+    "LineIterator",
+    "PolygonIterator",
+    "SlidingWindowIterator",
+    "SpiralIterator",
+    "SubmapIterator",
+]
+
+_EPS = float(np.finfo(np.float64).eps)
+_EDGE_HANDLINGS = ("crop", "inside", "empty", "mean")
+
+
+# --------------------------------------------------------------------------------------------
+# argument checks
+
+
+def _finite_pair(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a pair of numbers, got {value!r}") from error
+    if arr.shape != (2,):
+        raise ValueError(f"{name} must be a pair of numbers, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _int_pair(value: ArrayLike, name: str) -> NDArray[np.intp]:
+    arr = np.asarray(value).reshape(-1)
+    if arr.shape != (2,) or not (
+        np.issubdtype(arr.dtype, np.integer) or np.all(np.mod(arr, 1) == 0)
+    ):
+        raise ValueError(f"{name} must be a pair of integers, got {value!r}")
+    return arr.astype(np.intp)
+
+
+def _finite_number(value: Any, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a number, got {value!r}") from error
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return number
+
+
+# --------------------------------------------------------------------------------------------
+# geometry snapshot
+
+
+class _Geometry:
+    """The map geometry an iterator works with, captured at construction."""
+
+    def __init__(self, grid_map: GridMap) -> None:
+        size = np.asarray(grid_map.size, dtype=np.intp)
+        if size.shape != (2,) or np.any(size <= 0) or not grid_map.resolution > 0:
+            raise ValueError("the map has no geometry; call set_geometry() before iterating")
+        self.size = size
+        self.start = np.asarray(grid_map.start_index, dtype=np.intp) % size
+        self.resolution = float(grid_map.resolution)
+        self.position = np.asarray(grid_map.position, dtype=np.float64)
+        self.length = np.asarray(grid_map.length, dtype=np.float64)
+        # Centre of unwrapped cell (0, 0); cell u is at first_cell − r·u (grid_map's order).
+        self.first_cell = self.position + (0.5 * self.length - 0.5 * self.resolution)
+
+    def row_x(self, first: int, count: int) -> NDArray[np.float64]:
+        """x of the cell centres of unwrapped rows first … first + count − 1."""
+        return self.first_cell[0] - self.resolution * np.arange(first, first + count)
+
+    def col_y(self, first: int, count: int) -> NDArray[np.float64]:
+        """y of the cell centres of unwrapped columns first … first + count − 1."""
+        return self.first_cell[1] - self.resolution * np.arange(first, first + count)
+
+    def to_buffer(self, unwrapped: NDArray[np.intp]) -> NDArray[np.intp]:
+        """Buffer indices (N, 2) of unwrapped indices (N, 2)."""
+        if not self.start.any():
+            return unwrapped
+        return (unwrapped + self.start) % self.size
+
+    def to_unwrapped(self, buffer_index: NDArray[np.intp]) -> NDArray[np.intp]:
+        """Unwrapped indices of buffer indices."""
+        return (buffer_index - self.start) % self.size
+
+    def raw_unwrapped_index(self, position: NDArray[np.float64]) -> NDArray[np.intp]:
+        """grid_map's index of a position, without range check: trunc(−((p − L/2) − P)/r)."""
+        v = -(((position - 0.5 * self.length) - self.position) / self.resolution)
+        return np.trunc(v).astype(np.intp)
+
+    def bounded_unwrapped_index(self, position: NDArray[np.float64]) -> NDArray[np.intp]:
+        """Unwrapped index of a position first moved into the map (boundPositionToRange)."""
+        bounded = _geometry.bound_position_to_range(position, self.length, self.position)
+        index = self.raw_unwrapped_index(np.asarray(bounded, dtype=np.float64))
+        return np.clip(index, 0, self.size - 1)
+
+    def corner_submap(
+        self, max_corner: NDArray[np.float64], min_corner: NDArray[np.float64]
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """Unwrapped start index and size of the submap between two corner positions."""
+        start = self.bounded_unwrapped_index(max_corner)
+        end = self.bounded_unwrapped_index(min_corner)
+        return start, end - start + 1
+
+    def inside_map(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """checkIfPositionWithinMap for (N, 2) points: −((p − P) − L/2) ∈ [0, L)."""
+        t = -((points - self.position) - 0.5 * self.length)
+        return np.all((t >= 0.0) & (t < self.length), axis=1)
+
+
+def _scatter_block(
+    geometry: _Geometry, block: NDArray[np.bool_], start: NDArray[np.intp]
+) -> NDArray[np.bool_]:
+    """Full buffer-order mask holding ``block`` at unwrapped ``start`` (≤ 4 slice copies)."""
+    n0, n1 = (int(v) for v in geometry.size)
+    mask = np.zeros((n0, n1), dtype=bool)
+    b0, b1 = (int(v) for v in (start + geometry.start) % geometry.size)
+    rows = _wrapped_slices(b0, block.shape[0], n0)
+    cols = _wrapped_slices(b1, block.shape[1], n1)
+    for dst_rows, src_rows in rows:
+        for dst_cols, src_cols in cols:
+            mask[dst_rows, dst_cols] = block[src_rows, src_cols]
+    return mask
+
+
+def _wrapped_slices(first: int, count: int, size: int) -> list[tuple[slice, slice]]:
+    """(destination, source) slice pairs covering ``count`` cells from ``first``, wrapping."""
+    head = min(count, size - first)
+    pieces = [(slice(first, first + head), slice(0, head))]
+    if count > head:
+        pieces.append((slice(0, count - head), slice(head, count)))
+    return pieces
+
+
+def _readonly(array: NDArray[Any]) -> NDArray[Any]:
+    array.flags.writeable = False
+    return array
+
+
+# --------------------------------------------------------------------------------------------
+# base classes
+
+
+class _CellIterator:
+    """Common behaviour: lazily computed, cached ``indices()``; iteration walks them."""
+
+    def __init__(self, grid_map: GridMap) -> None:
+        self._geometry = _Geometry(grid_map)
+        self._indices: NDArray[np.intp] | None = None
+
+    def _compute_indices(self) -> NDArray[np.intp]:
+        raise NotImplementedError
+
+    def indices(self) -> NDArray[np.intp]:
+        """Buffer indices (N, 2) in iteration order (read-only array)."""
+        if self._indices is None:
+            self._indices = _readonly(np.ascontiguousarray(self._compute_indices(), np.intp))
+        return self._indices
+
+    def mask(self) -> NDArray[np.bool_]:
+        """Bool array of shape ``size`` (buffer order), True on the visited cells."""
+        n0, n1 = (int(v) for v in self._geometry.size)
+        mask = np.zeros((n0, n1), dtype=bool)
+        idx = self.indices()
+        mask[idx[:, 0], idx[:, 1]] = True
+        return mask
+
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        yield from map(tuple, self.indices().tolist())
+
+    def __len__(self) -> int:
+        return int(self.indices().shape[0])
+
+
+class _SubmapRegion(_CellIterator):
+    """A region walked over its bounding submap (unwrapped ``_start``, ``_size``)."""
+
+    _start: NDArray[np.intp]
+    _size: NDArray[np.intp]
+
+    def _block(self) -> NDArray[np.bool_] | None:
+        """Inside test of every cell of the bounding submap (None: all inside)."""
+        raise NotImplementedError
+
+    @property
+    def submap_start_index(self) -> NDArray[np.intp]:
+        """Buffer index of the bounding submap's first (max x, max y) cell."""
+        return (self._start + self._geometry.start) % self._geometry.size
+
+    @property
+    def submap_size(self) -> NDArray[np.intp]:
+        """Size of the bounding submap."""
+        return self._size.copy()
+
+    def _row_intervals(self) -> tuple[NDArray[np.intp], NDArray[np.intp]] | None:
+        """Optional fast path: per submap row the inside columns [first, stop)."""
+        return None
+
+    def _full_block(self) -> NDArray[np.bool_]:
+        intervals = self._row_intervals()
+        if intervals is not None:
+            first, stop = intervals
+            nj = int(self._size[1])
+            dtype = np.int16 if nj < 2**15 else np.int64
+            udtype = np.uint16 if nj < 2**15 else np.uint64
+            cols = np.arange(nj, dtype=dtype)
+            width = np.maximum(stop - first, 0).astype(udtype)
+            offset = (cols[None, :] - first.astype(dtype)[:, None]).view(udtype)
+            return offset < width[:, None]
+        block = self._block()
+        if block is None:
+            block = np.ones(tuple(int(v) for v in self._size), dtype=bool)
+        return block
+
+    def _compute_indices(self) -> NDArray[np.intp]:
+        if np.any(self._size <= 0):
+            return np.empty((0, 2), dtype=np.intp)
+        nj = int(self._size[1])
+        intervals = self._row_intervals()
+        if intervals is not None:
+            first, stop = intervals
+            counts = np.maximum(stop - first, 0)
+            ii = np.repeat(np.arange(counts.shape[0]), counts)
+            # column = first of the row + position within the row's run
+            run_start = np.cumsum(counts) - counts
+            jj = np.arange(ii.shape[0]) - np.repeat(run_start - first, counts)
+        else:
+            block = self._block()
+            if block is None:
+                block = np.ones(tuple(int(v) for v in self._size), dtype=bool)
+            ii, jj = np.divmod(np.flatnonzero(block), nj)  # row-major: j fastest, as grid_map
+        unwrapped = np.empty((ii.shape[0], 2), dtype=np.intp)
+        unwrapped[:, 0] = ii
+        unwrapped[:, 0] += self._start[0]
+        unwrapped[:, 1] = jj
+        unwrapped[:, 1] += self._start[1]
+        return self._geometry.to_buffer(unwrapped)
+
+    def mask(self) -> NDArray[np.bool_]:
+        """Bool array of shape ``size`` (buffer order), True on the region's cells."""
+        if np.any(self._size <= 0):
+            return np.zeros(tuple(int(v) for v in self._geometry.size), dtype=bool)
+        return _scatter_block(self._geometry, self._full_block(), self._start)
+
+
+# --------------------------------------------------------------------------------------------
+# whole map and submap
+
+
+class GridMapIterator(_CellIterator):
+    """Every cell, in storage (column-major buffer) order, as grid_map's GridMapIterator."""
+
+    def _compute_indices(self) -> NDArray[np.intp]:
+        n0, n1 = (int(v) for v in self._geometry.size)
+        linear = np.arange(n0 * n1)
+        return np.column_stack([linear % n0, linear // n0])
+
+    def mask(self) -> NDArray[np.bool_]:
+        """All True."""
+        return np.ones(tuple(int(v) for v in self._geometry.size), dtype=bool)
+
+
+class SubmapIterator(_SubmapRegion):
+    """The cells of a rectangular submap, row by row in unwrapped order.
+
+    ``start_index`` is the buffer index of the submap's max-x/max-y corner cell and ``size``
+    its number of cells; the submap must lie within the map (ValueError otherwise).
+    """
+
+    def __init__(self, grid_map: GridMap, start_index: ArrayLike, size: ArrayLike) -> None:
+        super().__init__(grid_map)
+        geometry = self._geometry
+        buffer_start = _int_pair(start_index, "start_index")
+        submap_size = _int_pair(size, "size")
+        if np.any(buffer_start < 0) or np.any(buffer_start >= geometry.size):
+            raise ValueError(
+                f"start_index {buffer_start.tolist()} is outside the map of size "
+                f"{geometry.size.tolist()}"
+            )
+        if np.any(submap_size < 0):
+            raise ValueError(f"size must not be negative, got {submap_size.tolist()}")
+        self._start = geometry.to_unwrapped(buffer_start)
+        if np.any(self._start + submap_size > geometry.size):
+            raise ValueError(
+                f"submap of size {submap_size.tolist()} at start_index {buffer_start.tolist()} "
+                f"reaches beyond the map of size {geometry.size.tolist()}"
+            )
+        self._size = submap_size
+
+    @classmethod
+    def from_buffer_region(cls, grid_map: GridMap, region: BufferRegion) -> SubmapIterator:
+        """The cells of one buffer region (e.g. one returned by ``GridMap.move``)."""
+        return cls(grid_map, region.start_index, region.size)
+
+    def _block(self) -> None:
+        return None
+
+
+# --------------------------------------------------------------------------------------------
+# circle, ellipse, polygon
+
+
+class CircleIterator(_SubmapRegion):
+    """Cells whose centre lies within ``radius`` of ``center`` (distance² ≤ radius²)."""
+
+    def __init__(self, grid_map: GridMap, center: ArrayLike, radius: float) -> None:
+        super().__init__(grid_map)
+        self.center = _finite_pair(center, "center")
+        self.radius = _finite_number(radius, "radius")
+        if self.radius < 0:
+            raise ValueError(f"radius must not be negative, got {self.radius}")
+        self._start, self._size = self._geometry.corner_submap(
+            self.center + self.radius, self.center - self.radius
+        )
+
+    def _row_intervals(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """First and one-past-last inside column of every row of the bounding submap.
+
+        For a fixed row, dx² + dy² is unimodal along the row, so the inside cells form one
+        run. Its ends come from ``searchsorted`` on the two sorted halves of dy², corrected
+        by evaluating the exact predicate fl(dx² + dy²) ≤ r² at the boundary.
+        """
+        g = self._geometry
+        ni, nj = (int(v) for v in self._size)
+        dx = g.row_x(int(self._start[0]), ni) - self.center[0]
+        dy = g.col_y(int(self._start[1]), nj) - self.center[1]
+        dx2 = dx * dx
+        dy2 = dy * dy
+        limit = self.radius * self.radius
+        split = int(np.count_nonzero(dy >= 0.0))  # dy decreases along the row
+        first_half = dy2[:split][::-1]  # ascending
+        second_half = dy2[split:]  # ascending
+        approximate = limit - dx2
+        n_first = _count_within(first_half, dx2, approximate, limit)
+        n_second = _count_within(second_half, dx2, approximate, limit)
+        return split - n_first, split + n_second
+
+
+def _count_within(
+    ascending: NDArray[np.float64],
+    offset: NDArray[np.float64],
+    approximate: NDArray[np.float64],
+    limit: float,
+) -> NDArray[np.intp]:
+    """Per row: how many leading values v of ``ascending`` satisfy fl(offset + v) ≤ limit."""
+    count = np.searchsorted(ascending, approximate, side="right")
+    size = ascending.shape[0]
+    if size == 0:
+        return count
+    while True:  # the estimate is off by at most a cell or so; step until exact
+        below = np.clip(count - 1, 0, size - 1)
+        drop = (count > 0) & (offset + ascending[below] > limit)
+        above = np.clip(count, 0, size - 1)
+        grow = (count < size) & (offset + ascending[above] <= limit) & ~drop
+        if not (drop.any() or grow.any()):
+            return count
+        count = count - drop + grow
+
+
+class EllipseIterator(_SubmapRegion):
+    """Cells whose centre lies inside an ellipse of full axis ``length`` rotated by ``rotation``.
+
+    The inside test is grid_map's: with T = [[cos θ, sin θ], [sin θ, −cos θ]] and
+    d = p − center, Σ (T·d)² / (length/2)² ≤ 1. The bounding submap is the ellipse's tight
+    box (grid_map's is twice too large; the cells visited are the same).
+    """
+
+    def __init__(
+        self, grid_map: GridMap, center: ArrayLike, length: ArrayLike, rotation: float = 0.0
+    ) -> None:
+        super().__init__(grid_map)
+        self.center = _finite_pair(center, "center")
+        self.length = _finite_pair(length, "length")
+        if np.any(self.length <= 0):
+            raise ValueError(f"length must be positive, got {self.length.tolist()}")
+        self.rotation = _finite_number(rotation, "rotation")
+        semi = 0.5 * self.length
+        cos, sin = math.cos(self.rotation), math.sin(self.rotation)
+        half = (
+            np.sqrt((semi[0] * cos) ** 2 + (semi[1] * sin) ** 2),
+            np.sqrt((semi[0] * sin) ** 2 + (semi[1] * cos) ** 2),
+        )
+        # A hair of margin so that rounding in the inside test can never reach past the box;
+        # extra rows/columns only contain outside cells, so the order is unaffected.
+        half_box = np.array(half) * (1.0 + 1e-9) + 1e-12
+        self._start, self._size = self._geometry.corner_submap(
+            self.center + half_box, self.center - half_box
+        )
+
+    def _block(self) -> NDArray[np.bool_]:
+        g = self._geometry
+        dx = g.row_x(int(self._start[0]), int(self._size[0])) - self.center[0]
+        dy = g.col_y(int(self._start[1]), int(self._size[1])) - self.center[1]
+        cos, sin = math.cos(self.rotation), math.sin(self.rotation)
+        semi_square = (0.5 * self.length) ** 2
+        u = cos * dx[:, None] + sin * dy[None, :]
+        v = sin * dx[:, None] + (-cos) * dy[None, :]
+        u *= u
+        u /= semi_square[0]
+        v *= v
+        v /= semi_square[1]
+        u += v
+        return u <= 1.0
+
+
+class PolygonIterator(_SubmapRegion):
+    """Cells whose centre is inside ``polygon`` by grid_map's even-odd crossing test.
+
+    The mask is evaluated per column of the bounding submap: each edge crossing the column's
+    y gives the x where the inside parity flips, turned into a row with one ``searchsorted``;
+    a cumulative XOR down the rows then yields the parity of every cell.
+    """
+
+    def __init__(self, grid_map: GridMap, polygon: Polygon | ArrayLike) -> None:
+        super().__init__(grid_map)
+        self.polygon = polygon if isinstance(polygon, Polygon) else Polygon(polygon)
+        vertices = self.polygon.vertices
+        if vertices.shape[0] < 3:
+            raise ValueError(
+                f"PolygonIterator needs a polygon with at least 3 vertices, got {vertices.shape[0]}"
+            )
+        self._start, self._size = self._geometry.corner_submap(
+            vertices.max(axis=0), vertices.min(axis=0)
+        )
+
+    def _block(self) -> NDArray[np.bool_]:
+        g = self._geometry
+        ni, nj = (int(v) for v in self._size)
+        px = g.row_x(int(self._start[0]), ni)  # decreasing with the row
+        py = g.col_y(int(self._start[1]), nj)
+        v = self.polygon.vertices
+        vi = v
+        vj = np.roll(v, 1, axis=0)  # grid_map pairs vertex i with i − 1
+        yi, yj = vi[:, 1:2], vj[:, 1:2]
+        xi, xj = vi[:, 0:1], vj[:, 0:1]
+        straddles = (yi > py) != (yj > py)  # (edges, columns)
+        edge, col = np.nonzero(straddles)
+        yi_e, yj_e = yi[edge, 0], yj[edge, 0]
+        xi_e, xj_e = xi[edge, 0], xj[edge, 0]
+        crossing = (xj_e - xi_e) * (py[col] - yi_e) / (yj_e - yi_e) + xi_e
+        # Rows whose x is < crossing count this edge: all rows from the first with px < X on.
+        first_row = ni - np.searchsorted(px[::-1], crossing, side="left")
+        toggles = np.zeros((ni + 1, nj), dtype=np.uint8)
+        np.add.at(toggles, (first_row, col), 1)
+        toggles &= 1
+        parity = np.bitwise_xor.accumulate(toggles[:ni], axis=0)
+        return parity.view(np.bool_)
+
+
+# --------------------------------------------------------------------------------------------
+# line
+
+
+class LineIterator(_CellIterator):
+    """Bresenham line between two positions, both end cells included.
+
+    A start or end outside the map is first moved along the line into it in steps of just
+    under one cell, as grid_map does; ValueError when the line does not cross the map.
+    """
+
+    def __init__(self, grid_map: GridMap, start: ArrayLike, end: ArrayLike) -> None:
+        super().__init__(grid_map)
+        start_position = _finite_pair(start, "start")
+        end_position = _finite_pair(end, "end")
+        start_index = self._index_limited_to_map(start_position, end_position)
+        end_index = (
+            None
+            if start_index is None
+            else self._index_limited_to_map(end_position, start_position)
+        )
+        if start_index is None or end_index is None:
+            raise ValueError(
+                f"the line from {start_position.tolist()} to {end_position.tolist()} "
+                "does not cross the map"
+            )
+        self._set_ends(start_index, end_index)
+
+    @classmethod
+    def from_indices(
+        cls, grid_map: GridMap, start_index: ArrayLike, end_index: ArrayLike
+    ) -> LineIterator:
+        """Line between two buffer indices of ``grid_map`` (ValueError when out of range)."""
+        self = cls.__new__(cls)
+        _CellIterator.__init__(self, grid_map)
+        size = self._geometry.size
+        ends = []
+        for name, value in (("start_index", start_index), ("end_index", end_index)):
+            index = _int_pair(value, name)
+            if np.any(index < 0) or np.any(index >= size):
+                raise ValueError(
+                    f"{name} {index.tolist()} is outside the map of size {size.tolist()}"
+                )
+            ends.append(index)
+        self._set_ends(ends[0], ends[1])
+        return self
+
+    def _set_ends(self, start_index: NDArray[np.intp], end_index: NDArray[np.intp]) -> None:
+        self.start_index = start_index
+        self.end_index = end_index
+
+    def _index_limited_to_map(
+        self, start: NDArray[np.float64], end: NDArray[np.float64]
+    ) -> NDArray[np.intp] | None:
+        """grid_map's getIndexLimitedToMapRange, with the stepping evaluated in chunks."""
+        g = self._geometry
+        if g.inside_map(start[None, :])[0]:
+            return self._buffer_index_of(start)
+        delta = end - start
+        norm = math.sqrt(delta[0] * delta[0] + delta[1] * delta[1])
+        if norm == 0.0:
+            return None
+        step_length = g.resolution - _EPS
+        increment = step_length * (delta / norm)
+        position = start
+        chunk = 256
+        max_steps = int(norm / step_length) + 2  # the end is reached within this many steps
+        done = 0
+        while done <= max_steps:
+            steps = np.empty((chunk + 1, 2))
+            steps[0] = position
+            steps[1:] = increment
+            walk = np.add.accumulate(steps, axis=0)[1:]  # sequential sums, as the C++ loop
+            rest = end - walk
+            fails = np.sqrt(rest[:, 0] * rest[:, 0] + rest[:, 1] * rest[:, 1]) < step_length
+            inside = g.inside_map(walk)
+            events = np.flatnonzero(fails | inside)
+            if events.size:
+                first = int(events[0])
+                return None if fails[first] else self._buffer_index_of(walk[first])
+            position = walk[-1]
+            done += chunk
+            chunk = min(chunk * 4, 1 << 20)
+        return None
+
+    def _buffer_index_of(self, position: NDArray[np.float64]) -> NDArray[np.intp]:
+        g = self._geometry
+        unwrapped = np.clip(g.raw_unwrapped_index(position), 0, g.size - 1)
+        return g.to_buffer(unwrapped[None, :])[0]
+
+    def _compute_indices(self) -> NDArray[np.intp]:
+        g = self._geometry
+        start = g.to_unwrapped(self.start_index)
+        end = g.to_unwrapped(self.end_index)
+        delta = np.abs(end - start)
+        sign = np.where(end >= start, 1, -1)
+        major = 0 if delta[0] >= delta[1] else 1
+        minor = 1 - major
+        denominator = int(delta[major])
+        count = denominator + 1
+        k = np.arange(count)
+        unwrapped = np.empty((count, 2), dtype=np.intp)
+        unwrapped[:, major] = start[major] + sign[major] * k
+        if denominator == 0:
+            unwrapped[:, minor] = start[minor]
+        else:
+            # numerator starts at denominator // 2 and gains delta[minor] per step; the minor
+            # coordinate advances each time it overflows the denominator.
+            overflows = (denominator // 2 + k * int(delta[minor])) // denominator
+            unwrapped[:, minor] = start[minor] + sign[minor] * overflows
+        return g.to_buffer(unwrapped)
+
+
+# --------------------------------------------------------------------------------------------
+# spiral
+
+
+def _signum(value: int) -> int:
+    return (value > 0) - (value < 0)
+
+
+@functools.lru_cache(maxsize=4096)
+def _ring_offsets(distance: int) -> NDArray[np.intp]:
+    """Offsets of grid_map's spiral ring at ``distance``, in the order grid_map builds them.
+
+    A property of the integer distance alone, so it is computed once per distance; the walk
+    is sequential by nature (each step depends on the last).
+    """
+    x, y = distance, 0
+    points = []
+    while True:
+        points.append((x, y))
+        nx, ny = -_signum(y), _signum(x)
+        if nx != 0 and int(math.sqrt((x + nx) ** 2 + y * y)) == distance:
+            x += nx
+        elif ny != 0 and int(math.sqrt(x * x + (y + ny) ** 2)) == distance:
+            y += ny
+        else:
+            x += nx
+            y += ny
+        if x == distance and y == 0:
+            break
+        if len(points) > 16 * distance + 16:  # pragma: no cover - defensive
+            raise RuntimeError(f"spiral ring {distance} does not close")
+    return _readonly(np.array(points, dtype=np.intp))
+
+
+class SpiralIterator(_CellIterator):
+    """The cell at ``center``, then rings of cells at growing index distance, as grid_map.
+
+    ``ceil(radius / resolution)`` rings are walked; only the two outermost are tested against
+    the radius. Each ring is yielded in the reverse of the order it is built (grid_map pops
+    from the back). The rings are formed in unwrapped index space, so the result is also
+    right on a moved map (grid_map's is not).
+    """
+
+    def __init__(self, grid_map: GridMap, center: ArrayLike, radius: float) -> None:
+        super().__init__(grid_map)
+        self.center = _finite_pair(center, "center")
+        self.radius = _finite_number(radius, "radius")
+        if self.radius < 0:
+            raise ValueError(f"radius must not be negative, got {self.radius}")
+        self.n_rings = math.ceil(self.radius / self._geometry.resolution)
+        self._center_index = self._geometry.raw_unwrapped_index(self.center)
+
+    def _compute_indices(self) -> NDArray[np.intp]:
+        g = self._geometry
+        centre = self._center_index
+        parts = [centre[None, :]]
+        radius_square = self.radius * self.radius
+        for distance in range(1, self.n_rings + 1):
+            ring = centre + _ring_offsets(distance)
+            keep = np.all((ring >= 0) & (ring < g.size), axis=1)
+            ring = ring[keep]
+            if distance >= self.n_rings - 1 and ring.shape[0]:
+                dx = g.first_cell[0] - g.resolution * ring[:, 0] - self.center[0]
+                dy = g.first_cell[1] - g.resolution * ring[:, 1] - self.center[1]
+                ring = ring[dx * dx + dy * dy <= radius_square]
+            parts.append(ring[::-1])
+        unwrapped = np.concatenate(parts)
+        keep = np.all((unwrapped[:1] >= 0) & (unwrapped[:1] < g.size), axis=1)
+        if not keep[0]:
+            unwrapped = unwrapped[1:]
+        return g.to_buffer(unwrapped)
+
+
+# --------------------------------------------------------------------------------------------
+# sliding window
+
+
+class SlidingWindowIterator(_CellIterator):
+    """Every cell in storage order together with the window of ``layer`` around it.
+
+    ``edge_handling``: "crop" (windows shrink at the map edges), "inside" (only cells whose
+    whole window lies in the map), "empty" (full-size windows, NaN outside the map), "mean"
+    (full-size windows, outside filled with the mean of the finite values inside).
+    ``window_size`` is the odd number of cells per side. The window is taken in unwrapped
+    order, so it is also right on a moved map (grid_map refuses those).
+    """
+
+    def __init__(
+        self,
+        grid_map: GridMap,
+        layer: str,
+        edge_handling: str = "crop",
+        window_size: int = 3,
+    ) -> None:
+        super().__init__(grid_map)
+        if edge_handling not in _EDGE_HANDLINGS:
+            raise ValueError(
+                f"edge_handling must be one of {', '.join(_EDGE_HANDLINGS)}, got {edge_handling!r}"
+            )
+        if (
+            isinstance(window_size, bool)
+            or int(window_size) != window_size
+            or window_size < 1
+            or window_size % 2 == 0
+        ):
+            raise ValueError(f"window_size must be an odd positive integer, got {window_size!r}")
+        self._data = grid_map.get(layer)  # KeyError for a missing layer, as GridMap.get
+        self.layer = layer
+        self.edge_handling = edge_handling
+        self.window_size = int(window_size)
+        self.window_margin = (self.window_size - 1) // 2
+
+    def _compute_indices(self) -> NDArray[np.intp]:
+        g = self._geometry
+        n0, n1 = (int(v) for v in g.size)
+        linear = np.arange(n0 * n1)
+        indices = np.column_stack([linear % n0, linear // n0])
+        if self.edge_handling == "inside":
+            unwrapped = g.to_unwrapped(indices)
+            margin = self.window_margin
+            keep = np.all((unwrapped >= margin) & (unwrapped < g.size - margin), axis=1)
+            indices = indices[keep]
+        return indices
+
+    def window(self, index: ArrayLike) -> NDArray[np.float32]:
+        """The window of layer data around buffer ``index`` (a copy)."""
+        g = self._geometry
+        buffer_index = _int_pair(index, "index")
+        if np.any(buffer_index < 0) or np.any(buffer_index >= g.size):
+            raise IndexError(f"index {buffer_index.tolist()} out of range for {g.size.tolist()}")
+        centre = g.to_unwrapped(buffer_index)
+        margin = self.window_margin
+        low = np.maximum(centre - margin, 0)
+        high = np.minimum(centre + margin, g.size - 1)
+        rows = np.arange(low[0], high[0] + 1)
+        cols = np.arange(low[1], high[1] + 1)
+        if g.start.any():
+            block = self._data[
+                np.ix_((rows + g.start[0]) % g.size[0], (cols + g.start[1]) % g.size[1])
+            ]
+        else:
+            block = self._data[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1].copy()
+        if self.edge_handling in ("crop", "inside"):
+            return block
+        fill = np.nan
+        if self.edge_handling == "mean":
+            finite = block[np.isfinite(block)]
+            fill = float(finite.mean(dtype=np.float64)) if finite.size else np.nan
+        full = np.full((self.window_size, self.window_size), fill, dtype=block.dtype)
+        shift = low - (centre - margin)
+        full[shift[0] : shift[0] + block.shape[0], shift[1] : shift[1] + block.shape[1]] = block
+        return full
+
+    def __iter__(self) -> Iterator[tuple[tuple[int, int], NDArray[np.float32]]]:  # type: ignore[override]
+        for i, j in self.indices().tolist():
+            yield (i, j), self.window((i, j))
