@@ -232,3 +232,42 @@ def test_usage_errors(multi_log: Path, tmp_path: Path) -> None:
     assert (
         result.exit_code == 1 and "notes.txt" in result.output and "Traceback" not in result.output
     )
+
+
+def test_filters_hook(multi_log: Path, tmp_path: Path) -> None:
+    filters = pytest.importorskip("gridmap.filters")
+    try:
+        filters.load_filter_class("gridMapFilters/MathExpressionFilter")
+    except Exception:
+        pytest.skip("MathExpressionFilter plugin not installed")
+    chain = tmp_path / "chain.yaml"
+    chain.write_text(
+        "grid_map_filters:\n"
+        "  - name: double\n"
+        "    type: gridMapFilters/MathExpressionFilter\n"
+        "    params: {output_layer: double, expression: 2*elevation}\n"
+    )
+    result = _run(multi_log, "--topic", "/b", "--filters", chain, "--npz", tmp_path / "f.npz")
+    assert result.exit_code == 0, result.output
+    (m,) = load_npz(tmp_path / "f.npz")
+    assert m.layers == ["elevation", "variance", "double"]
+    np.testing.assert_array_equal(m.get_unwrapped("double"), 2 * _map(9).get_unwrapped("elevation"))
+    # --layer selects after the filters ran
+    result = _run(
+        multi_log,
+        "--topic",
+        "/b",
+        "--filters",
+        chain,
+        "--layer",
+        "double",
+        "--npz",
+        tmp_path / "d.npz",
+    )
+    assert result.exit_code == 0, result.output
+    assert load_npz(tmp_path / "d.npz")[0].layers == ["double"]
+    chain.write_text("grid_map_filters: 3\n")
+    result = _run(multi_log, "--topic", "/b", "--filters", chain, "--npz", tmp_path / "e.npz")
+    assert (
+        result.exit_code == 1 and "chain.yaml" in result.output and "Traceback" not in result.output
+    )
