@@ -36,6 +36,11 @@ POINTFIELD_DTYPES: dict[int, str] = {
 }
 _DTYPE_TO_POINTFIELD = {np.dtype(v).str[1:]: k for k, v in POINTFIELD_DTYPES.items()}
 _COLOR_FIELDS = ("rgb", "rgba")
+_CHANNEL_FIELDS = (
+    ("r", "g", "b"),
+    ("red", "green", "blue"),
+    ("diffuse_red", "diffuse_green", "diffuse_blue"),
+)
 _XYZ = ("x", "y", "z")
 
 
@@ -184,11 +189,45 @@ def pointcloud2_to_array(
             f"PointCloud2 has no field {', '.join(missing)} "
             f"(fields: {', '.join(present) or 'none'})"
         )
-    view = pointcloud2_view(msg).reshape(-1)
+    return structured_to_pointcloud(
+        pointcloud2_view(msg).reshape(-1),
+        frame_id=str(msg.header.frame_id),
+        stamp=time_to_ns(msg.header.stamp),
+        height=int(msg.height),
+        width=int(msg.width),
+        dtype=dtype,
+        remove_nans=remove_nans,
+        remove_zeros=remove_zeros,
+        fields=fields,
+        source="PointCloud2",
+    )
+
+
+def structured_to_pointcloud(
+    points: np.ndarray,
+    *,
+    frame_id: str = "",
+    stamp: int = 0,
+    height: int = 1,
+    width: int | None = None,
+    dtype: DTypeLike | None = np.float32,
+    remove_nans: bool = True,
+    remove_zeros: bool = True,
+    fields: list[str] | None = None,
+    source: str = "point cloud",
+) -> PointCloud:
+    """A :class:`PointCloud` from a (N,) structured array with fields x, y, z (+ colour, others).
+
+    Shared by the PointCloud2, PCD and PLY readers; see :func:`pointcloud2_to_array` for the
+    arguments. ``source`` names the input in error messages.
+    """
+    view = points.reshape(-1)
     names = view.dtype.names or ()
     missing = [name for name in _XYZ if name not in names]
     if missing:
-        raise MessageConversionError(f"PointCloud2 field {', '.join(missing)} is unusable")
+        raise MessageConversionError(
+            f"{source} has no field {', '.join(missing)} (fields: {', '.join(names) or 'none'})"
+        )
     out_dtype = np.dtype(dtype) if dtype is not None else view.dtype["x"].newbyteorder("=")
     xyz = np.empty((view.shape[0], 3), dtype=out_dtype)
     for column, name in enumerate(_XYZ):
@@ -215,7 +254,7 @@ def pointcloud2_to_array(
     for name in wanted:
         if name not in names:
             raise MessageConversionError(
-                f"PointCloud2 has no field {name} (fields: {', '.join(present)})"
+                f"{source} has no field {name} (fields: {', '.join(names)})"
             )
         values = view[name]
         extra[name] = np.ascontiguousarray(values, dtype=values.dtype.newbyteorder("="))
@@ -223,11 +262,11 @@ def pointcloud2_to_array(
         xyz=xyz,
         colors=colors,
         fields=extra,
-        frame_id=str(msg.header.frame_id),
-        stamp=time_to_ns(msg.header.stamp),
+        frame_id=frame_id,
+        stamp=int(stamp),
         index=index,
-        height=int(msg.height),
-        width=int(msg.width),
+        height=int(height),
+        width=int(width if width is not None else points.size // max(height, 1)),
     )
 
 
@@ -236,9 +275,10 @@ def _colors(view: np.ndarray, names: tuple[str, ...]) -> tuple[np.ndarray | None
         if name in names and view.dtype[name].shape == ():
             packed = view[name].astype(np.uint32)
             return packed & np.uint32(0xFFFFFF), (name,)
-    if all(c in names for c in "rgb"):
-        channels = [_channel_to_uint8(view[c]) for c in "rgb"]
-        return pack_rgb(np.stack(channels, axis=-1)), ("r", "g", "b")
+    for triple in _CHANNEL_FIELDS:
+        if all(c in names for c in triple):
+            channels = [_channel_to_uint8(view[c]) for c in triple]
+            return pack_rgb(np.stack(channels, axis=-1)), triple
     return None, ()
 
 
