@@ -1,0 +1,1069 @@
+"""Replay a ROS log through the elevation mapper into Rerun recordings, bags and images.
+
+:func:`replay` streams a log in log-time order and, for every point cloud, looks up the robot
+pose at the cloud's stamp (a pose topic with covariance, or TF), the sensor → base transform at
+the same stamp, and runs the mapper's measurement update. The map is fused at ``fuse_rate``
+(and always at the end), optionally run through a filter chain, and written to the outputs that
+were asked for. Anything the log does not say explicitly (topics, frames, the sensor model) is
+chosen automatically when the log leaves one obvious choice; every choice is recorded in
+:attr:`ReplaySummary.picked`.
+
+Memory stays bounded: messages are decoded one at a time, clouds wait in a short queue only
+until the pose after their stamp has arrived, and pose histories are pruned as time advances.
+
+Bad input never loses the good part: frames that cannot be used are counted by reason, a log
+that turns out corrupt midway ends the stream but not the run, and a failing filter chain leaves
+the unfiltered map in the outputs. :class:`~gridmap.errors.GridMapError` is raised only when
+nothing useful can be made (no clouds at all, no pose source, no frame could be used).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import math
+import time
+from collections import Counter, deque
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from gridmap.errors import ConfigError, GridMapError, LogReadError
+
+logger = logging.getLogger(__name__)
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+#: The small log ``gridmap replay`` uses when no LOG is given, and its mapping parameters.
+SAMPLE_LOG = DATA_DIR / "sample_walk.bag"
+SAMPLE_CONFIG = DATA_DIR / "sample_walk.yaml"
+
+CLOUD_TYPE = "sensor_msgs/msg/PointCloud2"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+#: Pose message types in order of preference (covariance first).
+POSE_TYPES = (
+    "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "nav_msgs/msg/Odometry",
+    "geometry_msgs/msg/PoseStamped",
+    "geometry_msgs/msg/TransformStamped",
+)
+SKIP_REASONS = {
+    "no_pose_yet": "cloud before the first pose",
+    "no_pose": "no pose at the cloud's stamp (after the last pose or in a gap)",
+    "out_of_tolerance": "nearest pose further than the tolerance",
+    "no_sensor_tf": "no transform sensor → base at the cloud's stamp",
+    "empty": "empty cloud (no finite points)",
+    "bad_cloud": "cloud could not be decoded",
+    "mapper": "rejected by the mapper",
+}
+_NS = 1_000_000_000
+_LIDAR_WORDS = (
+    "lidar",
+    "velodyne",
+    "ouster",
+    "os1",
+    "os0",
+    "os2",
+    "os_",
+    "luminar",
+    "laser",
+    "hokuyo",
+    "livox",
+    "hesai",
+    "rslidar",
+    "scan",
+)
+_CAMERA_WORDS = ("optical", "depth", "camera", "realsense", "kinect", "rgbd", "zed", "stereo")
+
+
+@dataclass
+class ReplayOptions:
+    """Everything ``gridmap replay`` can be told; the defaults choose automatically.
+
+    Times are seconds; ``start``/``end`` count from the log's first message.
+    """
+
+    log: Sequence[Path | str] | Path | str | None = None
+    config: Path | str | None = None
+    filters: Path | str | None = None
+    cloud_topics: Sequence[str] = ()
+    pose_topic: str | None = None
+    static: bool = False
+    start: float | None = None
+    end: float | None = None
+    rrd: Path | str | None = None
+    bag: Path | str | None = None
+    storage: str = "mcap"
+    png: Path | str | None = None
+    png_every: int = 0
+    overwrite: bool = False
+    fuse_rate: float | None = None
+    sensor: str | None = None
+    map_frame: str | None = None
+    base_frame: str | None = None
+    pose_tolerance: float = 0.1
+    pose_wait: float = 0.5
+    rrd_max_points: int = 20_000
+    msg_paths: Sequence[Path | str] = ()
+
+
+@dataclass
+class ReplaySummary:
+    """What a replay did: choices, frames used and skipped, points, time per stage, outputs."""
+
+    log: str = ""
+    picked: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    frames_total: int = 0
+    frames_used: int = 0
+    skipped: Counter = field(default_factory=Counter)
+    points_in: int = 0
+    points_kept: int = 0
+    maps_fused: int = 0
+    filter_failures: int = 0
+    undecodable_messages: int = 0
+    skipped_poses: int = 0
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+    outputs: dict[str, Path] = field(default_factory=dict)
+    wall_seconds: float = 0.0
+    log_seconds: float = 0.0
+    final_map: Any = None
+    fused_map: Any = None
+
+    @property
+    def frames_skipped(self) -> int:
+        """Number of clouds not used, all reasons."""
+        return sum(self.skipped.values())
+
+    @property
+    def useful(self) -> bool:
+        """Whether at least one cloud made it into the map."""
+        return self.frames_used > 0
+
+    def add_time(self, stage: str, seconds: float) -> None:
+        """Account ``seconds`` to ``stage``."""
+        self.stage_seconds[stage] = self.stage_seconds.get(stage, 0.0) + seconds
+
+    def lines(self) -> list[str]:
+        """The summary as printable lines."""
+        out = [
+            f"frames: {self.frames_used} used, {self.frames_skipped} skipped "
+            f"of {self.frames_total} clouds"
+        ]
+        for reason, count in sorted(self.skipped.items()):
+            out.append(f"  skipped {count}: {SKIP_REASONS.get(reason, reason)}")
+        if self.undecodable_messages:
+            out.append(f"  {self.undecodable_messages} messages could not be decoded")
+        share = 100.0 * self.points_kept / self.points_in if self.points_in else 0.0
+        out.append(f"points: {self.points_in} in, {self.points_kept} kept ({share:.1f} %)")
+        out.append(
+            f"maps fused: {self.maps_fused}"
+            + (f", filter failures: {self.filter_failures}" if self.filter_failures else "")
+        )
+        total = sum(self.stage_seconds.values()) or 1.0
+        stages = ", ".join(
+            f"{name} {secs:.2f} s ({100 * secs / total:.0f} %)"
+            for name, secs in sorted(self.stage_seconds.items(), key=lambda kv: -kv[1])
+        )
+        out.append(f"time per stage: {stages}")
+        if self.wall_seconds > 0 and self.log_seconds > 0:
+            out.append(
+                f"replayed {self.log_seconds:.1f} s of log in {self.wall_seconds:.1f} s "
+                f"({self.log_seconds / self.wall_seconds:.1f}× real time, "
+                f"{self.frames_used / self.wall_seconds:.1f} frames/s)"
+            )
+        for kind, path in self.outputs.items():
+            out.append(f"{kind}: {path}")
+        return out
+
+
+class Progress:
+    """Receives progress events; the CLI subclasses it for a bar. The default does nothing."""
+
+    def start(self, total_frames: int) -> None:
+        """The replay is about to process ``total_frames`` clouds (an estimate)."""
+
+    def update(self, frames_done: int) -> None:
+        """``frames_done`` clouds have been handled (used or skipped)."""
+
+    def note(self, kind: str, text: str) -> None:
+        """A ``picked`` choice or a ``warning``, as soon as it is made."""
+
+    def finish(self) -> None:
+        """The stream has ended."""
+
+
+# -- poses and transforms --------------------------------------------------------------------
+
+
+def _transform(translation: Sequence[float], quaternion: Sequence[float]) -> np.ndarray:
+    out = np.eye(4)
+    q = np.asarray(quaternion, dtype=np.float64)
+    norm = np.linalg.norm(q)
+    out[:3, :3] = Rotation.from_quat(q / norm if norm > 0 else [0, 0, 0, 1.0]).as_matrix()
+    out[:3, 3] = translation
+    return out
+
+
+class PoseTrack:
+    """Time-stamped poses (4×4, optional 6×6 covariance) interpolated by lerp/slerp.
+
+    Samples older than ``keep_ns`` behind the newest are pruned, so memory stays bounded.
+    """
+
+    def __init__(self, keep_ns: int = 30 * _NS) -> None:
+        self.keep_ns = keep_ns
+        self._stamps: deque[int] = deque()
+        self._poses: deque[np.ndarray] = deque()
+        self._covs: deque[np.ndarray | None] = deque()
+        self.first_stamp: int | None = None
+
+    def __len__(self) -> int:
+        return len(self._stamps)
+
+    @property
+    def last_stamp(self) -> int | None:
+        """Stamp of the newest sample."""
+        return self._stamps[-1] if self._stamps else None
+
+    def add(self, stamp: int, pose: np.ndarray, covariance: np.ndarray | None = None) -> None:
+        """Add a sample (samples older than the newest are inserted in order)."""
+        if self.first_stamp is None or stamp < self.first_stamp:
+            self.first_stamp = stamp
+        if self._stamps and stamp < self._stamps[-1]:
+            items = sorted(
+                [
+                    *zip(self._stamps, self._poses, self._covs, strict=True),
+                    (stamp, pose, covariance),
+                ],
+                key=lambda item: item[0],
+            )
+            self._stamps = deque(i[0] for i in items)
+            self._poses = deque(i[1] for i in items)
+            self._covs = deque(i[2] for i in items)
+        elif self._stamps and stamp == self._stamps[-1]:
+            self._poses[-1], self._covs[-1] = pose, covariance
+        else:
+            self._stamps.append(stamp)
+            self._poses.append(pose)
+            self._covs.append(covariance)
+        # Keep at least two samples so interpolation right behind the newest still works.
+        while len(self._stamps) > 2 and self._stamps[1] < self._stamps[-1] - self.keep_ns:
+            self._stamps.popleft()
+            self._poses.popleft()
+            self._covs.popleft()
+
+    def lookup(self, stamp: int, tolerance_ns: int) -> tuple[np.ndarray, np.ndarray | None] | str:
+        """The pose at ``stamp``, or a skip reason (see :data:`SKIP_REASONS`).
+
+        Inside the samples: interpolated. Outside, the nearest sample is used when it lies
+        within ``tolerance_ns``; so is a gap whose nearer end is within the tolerance.
+        """
+        if not self._stamps:
+            return "no_pose_yet"
+        stamps = self._stamps
+        if stamp <= stamps[0]:
+            if stamps[0] - stamp <= tolerance_ns:
+                return self._poses[0], self._covs[0]
+            return "no_pose_yet" if self.first_stamp == stamps[0] else "out_of_tolerance"
+        if stamp >= stamps[-1]:
+            if stamp - stamps[-1] <= tolerance_ns:
+                return self._poses[-1], self._covs[-1]
+            return "no_pose"
+        k = int(np.searchsorted(np.fromiter(stamps, dtype=np.int64), stamp))
+        t0, t1 = stamps[k - 1], stamps[k]
+        if t1 - t0 > 2 * tolerance_ns + max(tolerance_ns, _NS // 2):
+            near = min(stamp - t0, t1 - stamp)
+            if near > tolerance_ns:
+                return "out_of_tolerance"
+        w = (stamp - t0) / (t1 - t0)
+        p0, p1 = self._poses[k - 1], self._poses[k]
+        pose = np.eye(4)
+        pose[:3, 3] = (1 - w) * p0[:3, 3] + w * p1[:3, 3]
+        rotations = Rotation.from_matrix(np.stack([p0[:3, :3], p1[:3, :3]]))
+        pose[:3, :3] = Slerp([0.0, 1.0], rotations)([w]).as_matrix()[0]
+        c0, c1 = self._covs[k - 1], self._covs[k]
+        cov = None if c0 is None or c1 is None else (1 - w) * c0 + w * c1
+        return pose, cov
+
+
+class FrameTree:
+    """A TF tree from /tf_static (fixed) and /tf (time-varying) edges, child → parent."""
+
+    def __init__(self, keep_ns: int = 30 * _NS) -> None:
+        self.keep_ns = keep_ns
+        self.static: dict[str, tuple[str, np.ndarray]] = {}
+        self.dynamic: dict[str, tuple[str, PoseTrack]] = {}
+
+    def add_message(self, msg: Any, static: bool) -> None:
+        """Add every transform of a tf2_msgs/TFMessage."""
+        for tf in msg.transforms:
+            parent = _strip(tf.header.frame_id)
+            child = _strip(tf.child_frame_id)
+            if not parent or not child or parent == child:
+                continue
+            t = tf.transform.translation
+            q = tf.transform.rotation
+            matrix = _transform((t.x, t.y, t.z), (q.x, q.y, q.z, q.w))
+            if static:
+                self.static[child] = (parent, matrix)
+            else:
+                stamp = int(tf.header.stamp.sec) * _NS + int(tf.header.stamp.nanosec)
+                entry = self.dynamic.get(child)
+                if entry is None or entry[0] != parent:
+                    entry = (parent, PoseTrack(self.keep_ns))
+                    self.dynamic[child] = entry
+                entry[1].add(stamp, matrix)
+
+    def parent(self, frame: str) -> tuple[str, bool] | None:
+        """(parent, is_static) of ``frame``, or None at a root."""
+        if frame in self.static:
+            return self.static[frame][0], True
+        if frame in self.dynamic:
+            return self.dynamic[frame][0], False
+        return None
+
+    def chain(self, frame: str) -> list[str]:
+        """``frame`` and its ancestors up to the root."""
+        out = [frame]
+        while (up := self.parent(out[-1])) is not None and up[0] not in out:
+            out.append(up[0])
+        return out
+
+    def static_root(self, frame: str) -> str:
+        """The top of the static-only chain above ``frame``."""
+        while frame in self.static:
+            frame = self.static[frame][0]
+        return frame
+
+    def lookup(self, target: str, source: str, stamp: int, tolerance_ns: int) -> np.ndarray | str:
+        """``source`` → ``target`` at ``stamp`` (pose of source in target), or a skip reason."""
+        if target == source:
+            return np.eye(4)
+        up_source = self.chain(source)
+        up_target = self.chain(target)
+        common = next((f for f in up_source if f in up_target), None)
+        if common is None:
+            return "no_sensor_tf"
+        source_to_common = self._to_ancestor(up_source, common, stamp, tolerance_ns)
+        if isinstance(source_to_common, str):
+            return source_to_common
+        target_to_common = self._to_ancestor(up_target, common, stamp, tolerance_ns)
+        if isinstance(target_to_common, str):
+            return target_to_common
+        return np.linalg.inv(target_to_common) @ source_to_common
+
+    def _to_ancestor(
+        self, chain: list[str], ancestor: str, stamp: int, tolerance_ns: int
+    ) -> np.ndarray | str:
+        out = np.eye(4)
+        for frame in chain:
+            if frame == ancestor:
+                return out
+            if frame in self.static:
+                out = self.static[frame][1] @ out
+            else:
+                found = self.dynamic[frame][1].lookup(stamp, tolerance_ns)
+                if isinstance(found, str):
+                    return found
+                out = found[0] @ out
+        return out
+
+
+def _strip(frame: str) -> str:
+    """TF frame ids without the leading slash ROS 1 tolerated."""
+    return str(frame).lstrip("/")
+
+
+# -- the pipeline ------------------------------------------------------------------------------
+
+
+@dataclass
+class _Pending:
+    stamp: int
+    log_time: int
+    topic: str
+    msg: Any
+
+
+class Replay:
+    """One replay run; see :func:`replay`."""
+
+    def __init__(self, options: ReplayOptions, progress: Progress | None = None) -> None:
+        self.options = options
+        self.progress = progress or Progress()
+        self.summary = ReplaySummary()
+        self.tolerance_ns = int(options.pose_tolerance * _NS)
+        self.frames = FrameTree()
+        self.poses = PoseTrack()
+        self.pending: deque[_Pending] = deque()
+        self.frames_done = 0
+        self.mapper: Any = None
+        self.filters: Any = None
+        self.trajectory: list[np.ndarray] = []
+        self.last_fuse_stamp: int | None = None
+        self.last_stamp: int | None = None
+        self.sensor_frame = ""
+        self.base_frame = ""
+        self.map_frame = ""
+        self.sensor_to_base_fixed: np.ndarray | None = None
+        self._rrd_logged_static = False
+        self._png_count = 0
+
+    # -- set-up ----------------------------------------------------------------------------
+
+    def _pick(self, text: str) -> None:
+        self.summary.picked.append(text)
+        logger.info("picked %s", text)
+        self.progress.note("picked", text)
+
+    def _warn(self, text: str) -> None:
+        self.summary.warnings.append(text)
+        logger.warning("%s", text)
+        self.progress.note("warning", text)
+
+    def _log_paths(self) -> list[Path]:
+        log = self.options.log
+        if log is None or (isinstance(log, Sequence) and not isinstance(log, str) and not log):
+            if not SAMPLE_LOG.is_file():
+                raise LogReadError(f"the bundled sample log {SAMPLE_LOG} is missing")
+            self._pick(f"log: the bundled sample {SAMPLE_LOG.name}")
+            return [SAMPLE_LOG]
+        if isinstance(log, (str, Path)):
+            return [Path(log)]
+        return [Path(p) for p in log]
+
+    def _select_topics(self, reader: Any) -> tuple[list[str], str | None, str]:
+        opts = self.options
+        name = reader.name
+        clouds = list(opts.cloud_topics)
+        available = reader.topics_of_type(CLOUD_TYPE)
+        if clouds:
+            for topic in clouds:
+                if topic not in reader.topics:
+                    raise LogReadError(
+                        f"{name}: no topic {topic} (PointCloud2 topics: "
+                        f"{', '.join(available) or 'none'})"
+                    )
+                if topic not in available:
+                    raise LogReadError(
+                        f"{name}: {topic} holds {reader.topics[topic].msgtype}, not PointCloud2"
+                    )
+        elif not available:
+            raise LogReadError(f"{name}: no sensor_msgs/PointCloud2 topic in the log")
+        elif len(available) > 1:
+            raise ConfigError(
+                f"{name}: several PointCloud2 topics ({', '.join(available)}); "
+                "choose with --cloud-topic (repeatable)"
+            )
+        else:
+            clouds = available
+            self._pick(f"cloud topic: {clouds[0]}")
+        pose_topic = opts.pose_topic
+        pose_type = ""
+        if opts.static:
+            return clouds, None, ""
+        if pose_topic is not None:
+            if pose_topic not in reader.topics:
+                raise LogReadError(f"{name}: no topic {pose_topic} for --pose-topic")
+            pose_type = reader.topics[pose_topic].msgtype
+            if pose_type not in POSE_TYPES:
+                raise ConfigError(
+                    f"{name}: {pose_topic} holds {pose_type}; --pose-topic needs one of "
+                    f"{', '.join(t.split('/')[-1] for t in POSE_TYPES)}"
+                )
+            return clouds, pose_topic, pose_type
+        for msgtype in POSE_TYPES:
+            found = reader.topics_of_type(msgtype)
+            if len(found) == 1:
+                self._pick(f"pose topic: {found[0]} ({msgtype.split('/')[-1]})")
+                return clouds, found[0], msgtype
+            if len(found) > 1:
+                raise ConfigError(
+                    f"{name}: several {msgtype.split('/')[-1]} topics ({', '.join(found)}); "
+                    "choose with --pose-topic, or use --static"
+                )
+        return clouds, None, ""
+
+    def _read_static_tf(self, reader: Any) -> None:
+        for topic in reader.topics_of_type(TF_TYPE):
+            if topic == "/tf_static" or reader.topics[topic].latched:
+                for message in reader.messages(topic):
+                    self.frames.add_message(message.msg, static=True)
+
+    def _discover_dynamic_tf(self, reader: Any, limit: int = 200) -> None:
+        if "/tf" not in reader.topics_of_type(TF_TYPE):
+            return
+        with contextlib.closing(reader.messages("/tf")) as stream:
+            for count, message in enumerate(stream):
+                self.frames.add_message(message.msg, static=False)
+                if count >= limit:
+                    break
+        # Only the frame structure was wanted: the stream re-reads these samples in order.
+        for child, (parent, _) in list(self.frames.dynamic.items()):
+            self.frames.dynamic[child] = (parent, PoseTrack(self.frames.keep_ns))
+
+    def _first_cloud(self, reader: Any, topics: list[str]) -> Any:
+        with contextlib.closing(reader.messages(topics)) as stream:
+            for message in stream:
+                return message.msg
+        raise LogReadError(f"{reader.name}: the cloud topic(s) {', '.join(topics)} hold no message")
+
+    def _resolve_frames(self, reader: Any, pose_topic: str | None, pose_type: str) -> None:
+        opts = self.options
+        frames = self.frames
+        sensor = self.sensor_frame
+        if opts.static:
+            self.base_frame = _strip(opts.base_frame or frames.static_root(sensor))
+            self.map_frame = _strip(opts.map_frame or self.base_frame)
+            self._pick(f"--static: the sensor stood still; map in frame {self.map_frame}")
+        elif pose_topic is not None:
+            from gridmap.io.poses import pose_from_message
+
+            first = reader.first_message(pose_topic)
+            if first is None:
+                raise LogReadError(f"{reader.name}: pose topic {pose_topic} holds no message")
+            first_pose = pose_from_message(first.msg)
+            frame, child = _strip(first_pose.frame_id), _strip(first_pose.child_frame_id)
+            self.map_frame = _strip(opts.map_frame or frame or "map")
+            if opts.map_frame and _strip(opts.map_frame) != frame:
+                self._warn(
+                    f"--map-frame {opts.map_frame} differs from the pose frame {frame}; "
+                    f"the poses on {pose_topic} are used as poses in {opts.map_frame}"
+                )
+            base = opts.base_frame or child
+            if not base:
+                below = [c for c, (p, _) in frames.dynamic.items() if p == frame]
+                in_sensor_chain = [c for c in below if c in frames.chain(sensor)]
+                base = (in_sensor_chain or below or [""])[0]
+            if not base:
+                base = frames.static_root(sensor)
+            self.base_frame = _strip(base)
+        else:
+            if not frames.dynamic:
+                raise ConfigError(
+                    f"{reader.name}: no pose source (no pose topic, no /tf); replay with "
+                    "--static if the sensor stood still, or name one with --pose-topic"
+                )
+            chain = frames.chain(sensor)
+            base = opts.base_frame
+            if base is None:
+                base = next((f for f in chain if f in frames.dynamic), None)
+            if base is None:
+                raise ConfigError(
+                    f"{reader.name}: no transform on /tf connects the sensor frame {sensor} to a "
+                    "moving frame; replay with --static, or give --base-frame/--map-frame"
+                )
+            self.base_frame = _strip(base)
+            self.map_frame = _strip(opts.map_frame or frames.chain(self.base_frame)[-1])
+            self._pick(f"poses from TF: {self.base_frame} in {self.map_frame} (no covariance)")
+        self._pick(f"frames: sensor {sensor}, base {self.base_frame}, map {self.map_frame}")
+        if sensor != self.base_frame and self.base_frame not in frames.chain(sensor):
+            self._warn(
+                f"no transform from the sensor frame {sensor} to the base frame "
+                f"{self.base_frame} in the log; assuming the sensor sits at the base (identity)"
+            )
+            self.sensor_to_base_fixed = np.eye(4)
+
+    def _mapping_config(self, first_cloud: Any) -> Any:
+        from gridmap.mapping import MappingConfig
+        from gridmap.mapping.sensor_models import SENSOR_PRESETS, sensor_preset
+
+        opts = self.options
+        config_path = opts.config
+        if config_path is None and self.options.log is None and SAMPLE_CONFIG.is_file():
+            config_path = SAMPLE_CONFIG
+            self._pick(f"mapping config: the sample's {SAMPLE_CONFIG.name}")
+        cfg = MappingConfig() if config_path is None else MappingConfig.from_yaml(config_path)
+        sensor = opts.sensor
+        organized = int(first_cloud.height) > 1
+        frame = self.sensor_frame.lower()
+        if sensor is None and config_path is None:
+            if any(word in frame for word in _LIDAR_WORDS):
+                sensor = "velodyne_hdl-32e"
+            elif organized or any(word in frame for word in _CAMERA_WORDS):
+                sensor = "kinect_nguyen_et_al"
+            else:
+                sensor = "velodyne_hdl-32e"
+            self._pick(f"sensor model: {sensor} (from the cloud in frame {self.sensor_frame})")
+        if sensor is not None:
+            if sensor.lower().removesuffix(".yaml") in SENSOR_PRESETS:
+                params = sensor_preset(sensor)
+            elif sensor in ("structured_light", "laser", "stereo", "perfect"):
+                params = {"sensor_processor/type": sensor}
+            else:
+                sensor_preset(sensor)  # raises ConfigError listing the presets
+                params = {}
+            values = {key.split("/", 1)[1]: value for key, value in params.items()}
+            cfg.sensor_processor = dataclasses.replace(cfg.sensor_processor, **values)
+        if config_path is None:
+            laser = cfg.sensor_processor.type == "laser"
+            cfg.length_in_x = cfg.length_in_y = 30.0 if laser else 4.0
+            cfg.resolution = 0.1 if laser else 0.02
+            if laser:
+                cfg.max_variance = max(cfg.max_variance, 0.05)
+            self._pick(
+                f"map: {cfg.length_in_x:g} × {cfg.length_in_y:g} m at {cfg.resolution:g} m "
+                "(no --config)"
+            )
+        cfg.map_frame_id = self.map_frame
+        cfg.robot_base_frame_id = self.base_frame
+        cfg.sensor_frame_id = self.sensor_frame
+        return cfg
+
+    # -- outputs ---------------------------------------------------------------------------
+
+    def _open_outputs(self, stack: contextlib.ExitStack, typestore_version: int) -> None:
+        from gridmap.io.writer import atomic_output, check_output
+
+        opts = self.options
+        self.rec = None
+        self.bag = None
+        self.png_dir: Path | None = None
+        for target in (opts.rrd, opts.bag, opts.png):
+            if target is not None:
+                check_output(target, opts.overwrite)
+        if opts.rrd is not None:
+            from gridmap.viz import new_recording, replay_blueprint
+
+            tmp = stack.enter_context(atomic_output(opts.rrd, opts.overwrite))
+            self.rec = new_recording("gridmap_replay", path=tmp, blueprint=replay_blueprint())
+            self.summary.outputs["rrd"] = Path(opts.rrd)
+
+            def close_rec() -> None:
+                from gridmap.viz import close_recording
+
+                close_recording(self.rec)
+
+            stack.callback(close_rec)
+        if opts.bag is not None:
+            from gridmap.io.typestore import get_typestore
+            from gridmap.io.writer import BagWriter, ros_version_for_path
+
+            version = ros_version_for_path(opts.bag)
+            self.bag_store = get_typestore(version)
+            self.bag = stack.enter_context(
+                BagWriter(
+                    opts.bag,
+                    storage=opts.storage,
+                    overwrite=opts.overwrite,
+                    typestore=self.bag_store,
+                )
+            )
+            self.bag.add_topic("/elevation_map_raw", "grid_map_msgs/msg/GridMap")
+            self.bag.add_topic("/elevation_map", "grid_map_msgs/msg/GridMap")
+            self.summary.outputs["bag"] = Path(opts.bag)
+        if opts.png is not None:
+            self.png_dir = stack.enter_context(atomic_output(opts.png, opts.overwrite))
+            self.png_dir.mkdir(parents=True, exist_ok=True)
+            self.summary.outputs["png"] = Path(opts.png)
+
+    def _timed(self, stage: str) -> _Timer:
+        return _Timer(self.summary, stage)
+
+    # -- processing ------------------------------------------------------------------------
+
+    def _on_pose(self, msg: Any) -> None:
+        from gridmap.io.poses import pose_from_message
+
+        try:
+            pose = pose_from_message(msg)
+        except (GridMapError, ValueError) as error:
+            self.summary.skipped_poses += 1
+            if self.summary.skipped_poses <= 3:
+                self._warn(f"{self.pose_topic}: unusable pose message ({error})")
+            return
+        cov = pose.covariance
+        if cov is not None and not np.all(np.isfinite(cov)):
+            cov = None
+        self.poses.add(pose.stamp, pose.matrix, cov)
+
+    def _latest_pose_stamp(self) -> int | None:
+        if self.options.static:
+            return None
+        if self.pose_topic is not None:
+            return self.poses.last_stamp
+        track = self.frames.dynamic.get(self.base_frame)
+        return track[1].last_stamp if track else None
+
+    def _drain(self, log_time: int | None) -> None:
+        """Process waiting clouds whose pose has arrived or can no longer arrive."""
+        wait_ns = int(self.options.pose_wait * _NS)
+        while self.pending:
+            head = self.pending[0]
+            latest = self._latest_pose_stamp()
+            ready = (
+                self.options.static
+                or log_time is None
+                or (latest is not None and latest >= head.stamp)
+                or log_time - head.log_time > wait_ns
+                or len(self.pending) > 64
+            )
+            if not ready:
+                return
+            self.pending.popleft()
+            self._process_cloud(head)
+
+    def _robot_pose(self, stamp: int) -> tuple[np.ndarray, np.ndarray | None] | str:
+        if self.options.static:
+            return np.eye(4), None
+        if self.pose_topic is not None:
+            return self.poses.lookup(stamp, self.tolerance_ns)
+        found = self.frames.lookup(self.map_frame, self.base_frame, stamp, self.tolerance_ns)
+        if isinstance(found, str):
+            return "no_pose" if found == "no_sensor_tf" else found
+        return found, None
+
+    def _process_cloud(self, item: _Pending) -> None:
+        from gridmap.io.pointcloud2 import pointcloud2_to_array
+
+        summary = self.summary
+        self.frames_done += 1
+        self.progress.update(self.frames_done)
+        with self._timed("lookup"):
+            robot = self._robot_pose(item.stamp)
+            if isinstance(robot, str):
+                summary.skipped[robot] += 1
+                return
+            base_to_map, covariance = robot
+            frame = _strip(item.msg.header.frame_id) or self.sensor_frame
+            if self.sensor_to_base_fixed is not None and frame == self.sensor_frame:
+                sensor_to_base = self.sensor_to_base_fixed
+            else:
+                sensor_to_base = self.frames.lookup(
+                    self.base_frame, frame, item.stamp, self.tolerance_ns
+                )
+            if isinstance(sensor_to_base, str):
+                summary.skipped["no_sensor_tf"] += 1
+                return
+        with self._timed("decode cloud"):
+            try:
+                cloud = pointcloud2_to_array(item.msg)
+            except GridMapError as error:
+                summary.skipped["bad_cloud"] += 1
+                self._warn(f"{item.topic} at {item.stamp} ns: {error}")
+                return
+        n_points = len(cloud.xyz)
+        summary.points_in += n_points
+        if n_points == 0:
+            summary.skipped["empty"] += 1
+            return
+        with self._timed("update"):
+            try:
+                result = self.mapper.add_point_cloud(
+                    cloud.xyz,
+                    item.stamp,
+                    sensor_to_base,
+                    base_to_map,
+                    pose_covariance=covariance,
+                    colors=cloud.colors,
+                )
+            except (GridMapError, ValueError) as error:
+                summary.skipped["mapper"] += 1
+                self._warn(f"{item.topic} at {item.stamp} ns: {error}")
+                return
+        if getattr(result, "skipped", ""):
+            summary.skipped[f"mapper: {result.skipped}"] += 1
+            return
+        kept = _points_kept(result, n_points)
+        summary.points_kept += kept
+        summary.frames_used += 1
+        self.last_stamp = item.stamp
+        self.trajectory.append(base_to_map[:3, 3].copy())
+        raw = self.mapper.raw_map
+        if self.bag is not None:
+            with self._timed("bag"):
+                self._write_map("/elevation_map_raw", raw, item.stamp)
+        if self.rec is not None:
+            with self._timed("rrd"):
+                self._log_frame(item, cloud.xyz, sensor_to_base, base_to_map, n_points, kept)
+        fuse_rate = self.fuse_rate
+        if fuse_rate > 0 and (
+            self.last_fuse_stamp is None or item.stamp - self.last_fuse_stamp >= _NS / fuse_rate
+        ):
+            self._fuse(item.stamp)
+
+    def _write_map(self, topic: str, grid_map: Any, stamp: int) -> None:
+        from gridmap.io.grid_map_msg import grid_map_to_message
+
+        grid_map.timestamp = int(stamp)
+        self.bag.write(topic, stamp, grid_map_to_message(grid_map, self.bag_store))
+
+    def _log_frame(  # noqa: PLR0917 - private helper, one call site
+        self,
+        item: _Pending,
+        xyz: np.ndarray,
+        sensor_to_base: np.ndarray,
+        base_to_map: np.ndarray,
+        n_points: int,
+        kept: int,
+    ) -> None:
+        from gridmap.viz import log_point_cloud, log_pose, log_scalars, log_transform, set_time
+
+        rec = self.rec
+        set_time(rec, item.stamp)
+        log_pose(rec, "world/robot", base_to_map)
+        log_transform(
+            rec,
+            "world/robot/sensor",
+            sensor_to_base,
+            parent_frame=self.base_frame,
+            child_frame=self.sensor_frame,
+        )
+        log_point_cloud(
+            rec, "world/robot/sensor/cloud", xyz, max_points=self.options.rrd_max_points
+        )
+        stage = self.summary.stage_seconds
+        log_scalars(
+            rec,
+            {
+                "points_in": n_points,
+                "points_kept": kept,
+                "update_ms": 1000.0 * stage.get("update", 0.0) / max(1, self.summary.frames_used),
+            },
+            prefix="stats",
+        )
+
+    def _fuse(self, stamp: int) -> Any:
+        with self._timed("fuse"):
+            fused = self.mapper.fuse()
+        fused.timestamp = int(stamp)
+        self.summary.maps_fused += 1
+        self.last_fuse_stamp = stamp
+        if self.filters is not None:
+            with self._timed("filters"):
+                try:
+                    fused = self.filters.update(fused)
+                except (GridMapError, ValueError, KeyError, ArithmeticError) as error:
+                    self.summary.filter_failures += 1
+                    if self.summary.filter_failures <= 3:
+                        self._warn(
+                            f"filter chain failed at {stamp} ns ({error}); "
+                            "the unfiltered map is recorded"
+                        )
+        self.summary.fused_map = fused
+        if self.bag is not None:
+            with self._timed("bag"):
+                self._write_map("/elevation_map", fused, stamp)
+        if self.rec is not None:
+            with self._timed("rrd"):
+                self._log_maps(fused, stamp)
+        if self.png_dir is not None and self.options.png_every > 0:
+            self._png_count += 1
+            if self._png_count % self.options.png_every == 0:
+                with self._timed("png"):
+                    self._write_pngs(fused, self.png_dir / f"{self._png_count:05d}")
+        return fused
+
+    def _log_maps(self, fused: Any, stamp: int) -> None:
+        from gridmap.viz import log_grid_map, log_trajectory, set_time
+
+        rec = self.rec
+        set_time(rec, stamp)
+        log_grid_map(rec, "world/elevation_map", fused, "elevation")
+        raw = self.mapper.raw_map
+        log_grid_map(
+            rec,
+            "world/elevation_map_raw",
+            raw,
+            "elevation",
+            "variance",
+            layers=[name for name in ("elevation", "variance") if name in raw.layers],
+        )
+        if len(self.trajectory) >= 2:
+            path = np.asarray(self.trajectory)
+            if len(path) > 5000:
+                path = path[np.linspace(0, len(path) - 1, 5000).astype(int)]
+            log_trajectory(rec, "world/trajectory", path)
+
+    def _write_pngs(self, grid_map: Any, folder: Path) -> None:
+        from gridmap.io.images import save_layer_png
+
+        folder.mkdir(parents=True, exist_ok=True)
+        for layer in grid_map.layers:
+            values = grid_map.get(layer)
+            if not np.isfinite(values).any():
+                continue
+            if layer == "color":
+                save_layer_png(grid_map, layer, folder / "color.png", mode="rgb", overwrite=True)
+                continue
+            save_layer_png(
+                grid_map,
+                layer,
+                folder / f"{layer}.png",
+                mode="color",
+                colormap="turbo",
+                overwrite=True,
+            )
+            save_layer_png(
+                grid_map, layer, folder / f"{layer}_grey16.png", mode="grey16", overwrite=True
+            )
+
+    # -- the run ---------------------------------------------------------------------------
+
+    def run(self) -> ReplaySummary:
+        """Do the replay; returns the summary (raises GridMapError when nothing was made)."""
+        from gridmap.io.reader import open_log
+        from gridmap.mapping import ElevationMapper
+
+        opts = self.options
+        summary = self.summary
+        wall_start = time.perf_counter()
+        paths = self._log_paths()
+        with open_log(paths, opts.msg_paths) as reader:
+            summary.log = reader.name
+            clouds, self.pose_topic, pose_type = self._select_topics(reader)
+            self._read_static_tf(reader)
+            self._discover_dynamic_tf(reader)
+            first = self._first_cloud(reader, clouds)
+            self.sensor_frame = _strip(first.header.frame_id)
+            if not opts.static and self.pose_topic is None and not self.frames.dynamic:
+                raise ConfigError(
+                    f"{reader.name}: no pose source: no pose topic "
+                    f"({', '.join(t.split('/')[-1] for t in POSE_TYPES)}) and no /tf; replay "
+                    "with --static if the sensor stood still"
+                )
+            self._resolve_frames(reader, self.pose_topic, pose_type)
+            cfg = self._mapping_config(first)
+            self.fuse_rate = (
+                float(cfg.fused_map_publishing_rate) if opts.fuse_rate is None else opts.fuse_rate
+            )
+            self.mapper = ElevationMapper(cfg)
+            if opts.filters is not None:
+                from gridmap.filters import FilterChain
+
+                self.filters = FilterChain.from_yaml(opts.filters)
+            start_ns = None if opts.start is None else reader.start_time + int(opts.start * _NS)
+            end_ns = None if opts.end is None else reader.start_time + int(opts.end * _NS)
+            summary.frames_total = sum(reader.topics[t].count for t in clouds)
+            topics = [*clouds]
+            if self.pose_topic is not None:
+                topics.append(self.pose_topic)
+            if not opts.static and "/tf" in reader.topics_of_type(TF_TYPE):
+                topics.append("/tf")
+            with contextlib.ExitStack() as stack:
+                self._open_outputs(stack, reader.ros_version)
+                self.progress.start(summary.frames_total)
+                first_time = last_time = None
+                try:
+                    with self._timed("read"):
+                        stream = reader.messages(topics, start_ns, end_ns)
+                    for message in _timed_iter(stream, self.summary, "read"):
+                        first_time = message.log_time if first_time is None else first_time
+                        last_time = message.log_time
+                        if message.topic in clouds:
+                            self.pending.append(
+                                _Pending(
+                                    message.stamp, message.log_time, message.topic, message.msg
+                                )
+                            )
+                        elif message.topic == self.pose_topic:
+                            self._on_pose(message.msg)
+                        elif message.topic == "/tf":
+                            self.frames.add_message(message.msg, static=False)
+                        self._drain(message.log_time)
+                except LogReadError as error:
+                    self._warn(f"{error}; the part before was processed")
+                self._drain(None)
+                self.progress.finish()
+                summary.undecodable_messages = reader.skipped
+                if first_time is not None and last_time is not None:
+                    summary.log_seconds = (last_time - first_time) / _NS
+                if not summary.useful:
+                    # Raising inside the stack discards the partial outputs.
+                    self._explain_nothing_used(reader, clouds)
+                final = self._fuse(self.last_stamp or 0)
+                summary.final_map = final
+                if self.png_dir is not None:
+                    with self._timed("png"):
+                        self._write_pngs(final, self.png_dir)
+        summary.wall_seconds = time.perf_counter() - wall_start
+        return summary
+
+    def _explain_nothing_used(self, reader: Any, clouds: list[str]) -> None:
+        """Raise the error that says why no frame could be used (outputs are discarded)."""
+        summary = self.summary
+        reasons = (
+            "; ".join(
+                f"{count} {SKIP_REASONS.get(reason, reason)}"
+                for reason, count in summary.skipped.items()
+            )
+            or "no cloud in the selected time window"
+        )
+        hint = ""
+        pose_reasons = {"no_pose_yet", "no_pose", "out_of_tolerance"}
+        if set(summary.skipped) & pose_reasons:
+            source = self.pose_topic or f"/tf ({self.base_frame} in {self.map_frame})"
+            hint = (
+                f"; the pose source {source} does not cover the clouds' stamps (a different "
+                "clock?) — replay with --static to map in the sensor's frame, or raise "
+                "--pose-tolerance"
+            )
+        raise MappingNothingUsedError(
+            f"{reader.name}: no cloud on {', '.join(clouds)} could be used ({reasons}){hint}"
+        )
+
+
+class MappingNothingUsedError(GridMapError):
+    """No frame of the log could be used; the message says why."""
+
+
+class _Timer:
+    def __init__(self, summary: ReplaySummary, stage: str) -> None:
+        self.summary = summary
+        self.stage = stage
+
+    def __enter__(self) -> _Timer:
+        self.t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.summary.add_time(self.stage, time.perf_counter() - self.t0)
+
+
+def _timed_iter(stream: Iterator[Any], summary: ReplaySummary, stage: str) -> Iterator[Any]:
+    """Iterate ``stream`` accounting the time spent inside ``next`` to ``stage``."""
+    while True:
+        t0 = time.perf_counter()
+        try:
+            item = next(stream)
+        except StopIteration:
+            summary.add_time(stage, time.perf_counter() - t0)
+            return
+        summary.add_time(stage, time.perf_counter() - t0)
+        yield item
+
+
+def _points_kept(result: Any, default: int) -> int:
+    """Points the mapper used, from whatever its add_point_cloud returns."""
+    if isinstance(result, (int, np.integer)):
+        return int(result)
+    for name in ("points_used", "points_kept"):
+        value = getattr(result, name, None)
+        if isinstance(value, (int, np.integer)):
+            return int(value)
+    return default
+
+
+def replay(
+    options: ReplayOptions | None = None, progress: Progress | None = None, **kwargs: Any
+) -> ReplaySummary:
+    """Replay a log (``ReplayOptions`` or the same fields as keywords); see the module doc.
+
+    Raises:
+        GridMapError: the log cannot be read, no pose source exists where one is needed
+            (the message names ``--static``), or no cloud could be used at all.
+    """
+    if options is None:
+        options = ReplayOptions(**kwargs)
+    elif kwargs:
+        options = dataclasses.replace(options, **kwargs)
+    if options.storage not in ("mcap", "sqlite3"):
+        raise ConfigError(f"unknown storage {options.storage!r}; choose mcap or sqlite3")
+    if options.fuse_rate is not None and (options.fuse_rate < 0 or math.isnan(options.fuse_rate)):
+        raise ConfigError(f"--fuse-rate must be >= 0, got {options.fuse_rate}")
+    return Replay(options, progress).run()
