@@ -1,0 +1,200 @@
+"""Map fusion: each cell's elevation as a weighted mean over its horizontal-uncertainty ellipse.
+
+Follows ``ElevationMap::fuse``: the horizontal covariance [[σx², σxy], [σxy, σy²]] of a cell gives
+a 95.45 % ellipse (2.486 σ for 2 degrees of freedom, plus √2·resolution so that cells are
+included conservatively). Every valid cell whose centre lies inside contributes with weight
+
+    w = [Φ((|u| + r/2)/σ₁) − Φ((|u| − r/2)/σ₁)] · [Φ((|v| + r/2)/σ₂) − Φ((|v| − r/2)/σ₂)],
+
+the probability mass of the cell under the centre cell's horizontal distribution (u, v the offset
+in the ellipse's axes, σ₁ ≥ σ₂ the axes' standard deviations, w ≥ 2·ε_float). The fused elevation
+is the weighted mean; the lower/upper bounds are the 1 % / 99 % quantiles of the weighted
+empirical distribution of ``μ − 2σ`` / ``μ + 2σ`` (linear interpolation, smallest observation at
+probability 0, largest at 1). Optionally the fused variance Σw(σ² + μ²)/Σw − μ̄².
+
+Vectorized: cells are grouped by the half-size of their ellipse's bounding box; each group is
+processed as (cells × offsets) arrays in chunks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import ndtr
+
+UNCERTAINTY_FACTOR = 2.486  # sqrt(6.18): 95.45 % for a 2-D normal distribution
+MINIMAL_WEIGHT = float(np.finfo(np.float32).eps) * 2.0
+CHUNK_ELEMENTS = 1_000_000
+
+
+@dataclass
+class FusedLayers:
+    """Fused layers in unwrapped order (NaN where not fused)."""
+
+    elevation: np.ndarray
+    upper_bound: np.ndarray
+    lower_bound: np.ndarray
+    color: np.ndarray
+    variance: np.ndarray | None = None
+    cells: int = 0
+
+
+def weighted_quantile_rows(
+    values: np.ndarray, weights: np.ndarray, mask: np.ndarray, probability: float
+) -> np.ndarray:
+    """Quantile of each row's weighted empirical distribution (elevation_mapping's definition).
+
+    Equal values are merged (their weights add); the smallest value has probability 0 and the
+    largest 1, the cumulative probability of value k is (W_k − w_0)/(W − w_0) with W_k the
+    cumulative weight up to and including k; linear interpolation in between.
+    """
+    m, s = values.shape
+    v = np.where(mask, values, np.inf)
+    w = np.where(mask, weights, 0.0)
+    order = np.argsort(v, axis=1, kind="stable")
+    vs = np.take_along_axis(v, order, axis=1)
+    ws = np.take_along_axis(w, order, axis=1)
+    cum = np.cumsum(ws, axis=1)
+    end_of_tie = np.ones((m, s), dtype=bool)
+    end_of_tie[:, :-1] = vs[:, 1:] != vs[:, :-1]
+    cols = np.arange(s)
+    end = np.where(end_of_tie, cols, s - 1)
+    end = np.minimum.accumulate(end[:, ::-1], axis=1)[:, ::-1]
+    cum_tie = np.take_along_axis(cum, end, axis=1)
+    w0 = cum_tie[:, :1]
+    total = cum[:, -1:]
+    denom = total - w0
+    finite = np.isfinite(vs)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = (cum_tie - w0) / denom
+    p = np.where(finite, p, 2.0)
+    single = ~(denom[:, 0] > 0)
+    first = vs[:, 0]
+    if probability <= 0.0:
+        return first
+    n_valid = finite.sum(axis=1)
+    last = np.take_along_axis(vs, np.maximum(n_valid - 1, 0)[:, None], axis=1)[:, 0]
+    if probability >= 1.0:
+        return last
+    up = np.argmax(p >= probability, axis=1)
+    up = np.maximum(up, 1)
+    low = up - 1
+    rows = np.arange(m)
+    v_up, v_low = vs[rows, up], vs[rows, low]
+    p_up, p_low = p[rows, up], p[rows, low]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = v_low + (probability - p_low) * (v_up - v_low) / (p_up - p_low)
+    return np.where(single, first, out)
+
+
+def _ellipses(sx: np.ndarray, sy: np.ndarray, sxy: np.ndarray, resolution: float):
+    """Semi-axes, rotation and standard deviations of the cells' horizontal ellipses."""
+    half_trace = 0.5 * (sx + sy)
+    root = np.sqrt((0.5 * (sx - sy)) ** 2 + sxy**2)
+    lam_max = np.abs(half_trace + root)
+    lam_min = np.abs(half_trace - root)
+    theta = 0.5 * np.arctan2(2.0 * sxy, sx - sy)  # direction of the major axis
+    extension = np.sqrt(2.0) * resolution
+    semi_a = UNCERTAINTY_FACTOR * np.sqrt(lam_max) + 0.5 * extension
+    semi_b = UNCERTAINTY_FACTOR * np.sqrt(lam_min) + 0.5 * extension
+    return semi_a, semi_b, theta, np.sqrt(lam_max), np.sqrt(lam_min)
+
+
+def fuse_layers(
+    elevation: np.ndarray,
+    variance: np.ndarray,
+    hvx: np.ndarray,
+    hvy: np.ndarray,
+    hvxy: np.ndarray,
+    color: np.ndarray,
+    resolution: float,
+    target: np.ndarray | None = None,
+    compute_variance: bool = False,
+) -> FusedLayers:
+    """Fuse unwrapped raw layers (shape (n0, n1)); ``target`` limits the cells to fuse."""
+    n0, n1 = elevation.shape
+    r = float(resolution)
+    sxy_all = np.where(np.isfinite(hvxy), hvxy, 0.0)
+    valid = np.isfinite(elevation) & np.isfinite(variance) & np.isfinite(hvx) & np.isfinite(hvy)
+    centres = valid if target is None else valid & target
+    out_e = np.full((n0, n1), np.nan, dtype=np.float32)
+    out_u = out_e.copy()
+    out_l = out_e.copy()
+    out_c = np.full((n0, n1), np.nan, dtype=np.float32)
+    out_v = out_e.copy() if compute_variance else None
+    ci, cj = np.nonzero(centres)
+    result = FusedLayers(out_e, out_u, out_l, out_c, out_v, cells=len(ci))
+    if len(ci) == 0:
+        return result
+    out_c[ci, cj] = color[ci, cj]
+    sx = hvx[ci, cj].astype(np.float64)
+    sy = hvy[ci, cj].astype(np.float64)
+    sxy = sxy_all[ci, cj].astype(np.float64)
+    semi_a, semi_b, theta, sd1, sd2 = _ellipses(sx, sy, sxy, r)
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    half_x = np.sqrt((semi_a * cos_t) ** 2 + (semi_b * sin_t) ** 2)
+    half_y = np.sqrt((semi_a * sin_t) ** 2 + (semi_b * cos_t) ** 2)
+    kx = np.minimum(np.floor(half_x / r + 1e-9).astype(np.int64), n0)
+    ky = np.minimum(np.floor(half_y / r + 1e-9).astype(np.int64), n1)
+
+    elev64 = elevation.astype(np.float64)
+    sd_all = np.sqrt(np.maximum(variance.astype(np.float64), 0.0))
+    var64 = variance.astype(np.float64)
+    group_key = kx * (n1 + 1) + ky
+    keys, inverse = np.unique(group_key, return_inverse=True)
+    for g, key in enumerate(keys):
+        members = np.flatnonzero(inverse == g)
+        gx, gy = int(key // (n1 + 1)), int(key % (n1 + 1))
+        di, dj = np.meshgrid(np.arange(-gx, gx + 1), np.arange(-gy, gy + 1), indexing="ij")
+        di, dj = di.ravel(), dj.ravel()
+        dx = -di * r  # unwrapped index i runs along −x
+        dy = -dj * r
+        chunk = max(1, CHUNK_ELEMENTS // len(di))
+        for start in range(0, len(members), chunk):
+            sel = members[start : start + chunk]
+            _fuse_chunk(
+                sel, ci, cj, di, dj, dx, dy, cos_t, sin_t, semi_a, semi_b, sd1, sd2,
+                valid, elev64, sd_all, var64, r, result,
+            )
+    return result
+
+
+def _fuse_chunk(
+    sel, ci, cj, di, dj, dx, dy, cos_t, sin_t, semi_a, semi_b, sd1, sd2,
+    valid, elev64, sd_all, var64, r, result,
+) -> None:
+    n0, n1 = valid.shape
+    i = ci[sel]
+    j = cj[sel]
+    ni = i[:, None] + di[None, :]
+    nj = j[:, None] + dj[None, :]
+    inside = (ni >= 0) & (ni < n0) & (nj >= 0) & (nj < n1)
+    np.clip(ni, 0, n0 - 1, out=ni)
+    np.clip(nj, 0, n1 - 1, out=nj)
+    c = cos_t[sel, None]
+    s = sin_t[sel, None]
+    u = c * dx[None, :] + s * dy[None, :]
+    v = -s * dx[None, :] + c * dy[None, :]
+    in_ellipse = (u / semi_a[sel, None]) ** 2 + (v / semi_b[sel, None]) ** 2 <= 1.0
+    mask = inside & in_ellipse & valid[ni, nj]
+    half = 0.5 * r
+    au, av = np.abs(u), np.abs(v)
+    s1 = sd1[sel, None]
+    s2 = sd2[sel, None]
+    p1 = ndtr((au + half) / s1) - ndtr((au - half) / s1)
+    p2 = ndtr((av + half) / s2) - ndtr((av - half) / s2)
+    weight = np.maximum(MINIMAL_WEIGHT, p1 * p2)
+    weight = np.where(mask, weight, 0.0)
+    means = np.where(mask, elev64[ni, nj], 0.0)
+    sds = np.where(mask, sd_all[ni, nj], 0.0)
+    total = weight.sum(axis=1)
+    mean = (weight * means).sum(axis=1) / total
+    lower = weighted_quantile_rows(means - 2.0 * sds, weight, mask, 0.01)
+    upper = weighted_quantile_rows(means + 2.0 * sds, weight, mask, 0.99)
+    result.elevation[i, j] = mean
+    result.lower_bound[i, j] = lower
+    result.upper_bound[i, j] = upper
+    if result.variance is not None:
+        second = (weight * (np.where(mask, var64[ni, nj], 0.0) + means**2)).sum(axis=1) / total
+        result.variance[i, j] = np.maximum(second - mean**2, 0.0)

@@ -1,0 +1,632 @@
+"""ElevationMapper: the robot-centric elevation mapping pipeline on a GridMap.
+
+Per point cloud (``add_point_cloud``), in the order of ``ElevationMapping::pointCloudCallback``:
+time check (``time_tolerance``), map move to the track point, motion update, point filters,
+transform, point variances, measurement update, clean-up, and — at ``visibility_cleanup_rate``
+in log time — the visibility clean-up. Every call returns an :class:`UpdateStats`; counters of
+rejected input accumulate in :attr:`ElevationMapper.summary`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gridmap.errors import MappingError
+from gridmap.grid_map import GridMap
+from gridmap.mapping import fusion, point_filter, visibility
+from gridmap.mapping.config import MappingConfig, SensorProcessorConfig
+from gridmap.mapping.measurement_update import UpdateParams, clean, measurement_update
+from gridmap.mapping.motion_update import RobotMotionMapUpdater, nearest_psd
+from gridmap.mapping.sensor_models import check_sensor_config, point_variances
+
+logger = logging.getLogger(__name__)
+
+RAW_LAYERS = (
+    "elevation",
+    "variance",
+    "horizontal_variance_x",
+    "horizontal_variance_y",
+    "horizontal_variance_xy",
+    "color",
+    "time",
+    "lowest_scan_point",
+    "sensor_x_at_lowest_scan",
+    "sensor_y_at_lowest_scan",
+    "sensor_z_at_lowest_scan",
+)
+FUSED_LAYERS = ("elevation", "upper_bound", "lower_bound", "color")
+# layers held at once while mapping: raw + fused (+ variance) + fusion/visibility temporaries
+_MEMORY_LAYERS = len(RAW_LAYERS) + len(FUSED_LAYERS) + 1 + 8
+
+
+@dataclass
+class UpdateStats:
+    """What one ``add_point_cloud`` / ``update_motion`` call did (for run summaries)."""
+
+    stamp: int
+    points_in: int = 0
+    points_finite: int = 0
+    points_after_voxel: int = 0
+    points_after_depth: int = 0
+    points_after_height: int = 0
+    points_valid_variance: int = 0
+    points_in_map: int = 0
+    points_used: int = 0
+    cells_updated: int = 0
+    cells_initialized: int = 0
+    cells_fused: int = 0
+    cells_ignored: int = 0
+    cells_raised: int = 0
+    cells_noise: int = 0
+    cells_over_max_variance: int = 0
+    cells_removed_visibility: int = 0
+    motion_updated: bool = False
+    skipped: str = ""  # non-empty: why the cloud was not used
+    warnings: list[str] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)  # seconds per stage
+
+    @property
+    def total_time(self) -> float:
+        """Sum of the stage times (s)."""
+        return float(sum(self.timings.values()))
+
+
+def _as_transform(matrix: Any, name: str) -> np.ndarray:
+    t = np.asarray(matrix, dtype=np.float64)
+    if t.shape != (4, 4):
+        raise ValueError(f"{name} must be a 4x4 matrix, got shape {t.shape}")
+    return t
+
+
+def _transform_problem(t: np.ndarray) -> str:
+    if not np.isfinite(t).all():
+        return "contains NaN or infinity"
+    r = t[:3, :3]
+    if np.abs(r.T @ r - np.eye(3)).max() > 1e-3 or np.linalg.det(r) < 0:
+        return "its rotation is not orthonormal"
+    return ""
+
+
+class ElevationMapper:
+    """Robot-centric probabilistic elevation mapping (elevation_mapping's method)."""
+
+    def __init__(self, config: MappingConfig | None = None) -> None:
+        self.config = cfg = config or MappingConfig()
+        check_sensor_config(cfg.sensor_processor)
+        for source in cfg.input_sources:
+            check_sensor_config(source.sensor_processor)
+        n0 = int(np.floor(cfg.length_in_x / cfg.resolution + 0.5))
+        n1 = int(np.floor(cfg.length_in_y / cfg.resolution + 0.5))
+        need = n0 * n1 * _MEMORY_LAYERS * 4
+        if need > cfg.max_map_memory_bytes:
+            raise MappingError(
+                f"a map of {cfg.length_in_x} x {cfg.length_in_y} m at resolution "
+                f"{cfg.resolution} m has {n0} x {n1} cells; with {_MEMORY_LAYERS} float32 layers "
+                f"it needs {need / 1e9:.2f} GB, more than the limit of "
+                f"{cfg.max_map_memory_bytes / 1e9:.2f} GB (max_map_memory_bytes); use a coarser "
+                "resolution or a smaller length_in_x/length_in_y"
+            )
+        self._raw = GridMap(list(RAW_LAYERS))
+        self._raw.set_geometry(cfg.length, cfg.resolution, cfg.position)
+        self._raw.set_basic_layers(["elevation", "variance"])
+        self._raw.frame_id = cfg.map_frame_id.lstrip("/") or "map"
+        self._motion = RobotMotionMapUpdater(cfg.robot_motion_map_update)
+        self._params = UpdateParams(
+            mahalanobis_distance_threshold=cfg.mahalanobis_distance_threshold,
+            scanning_duration=cfg.scanning_duration,
+            increase_height_alpha=cfg.increase_height_alpha,
+            multi_height_noise=cfg.multi_height_noise,
+            min_horizontal_variance=cfg.min_horizontal_variance_value,
+            min_variance=cfg.min_variance,
+        )
+        self.initial_stamp: int | None = None
+        self.last_update_stamp: int | None = None
+        self.last_visibility_stamp: int | None = None
+        self.summary: Counter[str] = Counter()
+
+    # -- properties ---------------------------------------------------------------------------
+
+    @property
+    def raw_map(self) -> GridMap:
+        """The raw elevation map (layers as in elevation_mapping; shared, not a copy)."""
+        return self._raw
+
+    def clear(self) -> None:
+        """Empty the map (keeps geometry and position)."""
+        self._raw.clear_all()
+
+    def _seconds(self, stamp: int) -> float:
+        if self.initial_stamp is None:
+            self.initial_stamp = int(stamp)
+        return (int(stamp) - self.initial_stamp) * 1e-9
+
+    def _cell_indices(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat buffer cell index and inside mask of map-frame x, y (the core's arithmetic)."""
+        m = self._raw
+        r = m.resolution
+        n0, n1 = (int(v) for v in m.size)
+        s0, s1 = (int(v) for v in m.start_index)
+        inside = np.ones(len(x), dtype=bool)
+        out = []
+        for coord, length, centre, n, s in (
+            (x, m.length[0], m.position[0], n0, s0),
+            (y, m.length[1], m.position[1], n1, s1),
+        ):
+            p = coord.astype(np.float64)
+            t = p - centre
+            t -= 0.5 * length
+            inside &= t <= 0.0
+            inside &= t > -length
+            np.subtract(p, 0.5 * length, out=t)
+            t -= centre
+            t /= -r
+            with np.errstate(invalid="ignore"):
+                idx = t.astype(np.int64)
+            np.clip(idx, 0, n - 1, out=idx)
+            if s:
+                idx += s
+                idx[idx >= n] -= n
+            out.append(idx)
+        flat = out[0]
+        flat *= n1
+        flat += out[1]
+        return flat, inside
+
+    def _flat_layers(self) -> dict[str, np.ndarray]:
+        return {name: self._raw.get(name).reshape(-1) for name in RAW_LAYERS}
+
+    # -- input checks -------------------------------------------------------------------------
+
+    def _check_stamp(self, stamp: int, stats: UpdateStats) -> bool:
+        """False when the stamp is older than the last update by more than time_tolerance."""
+        if self.last_update_stamp is None:
+            return True
+        tolerance = int(round(self.config.time_tolerance * 1e9))
+        if stamp + tolerance < self.last_update_stamp:
+            stats.skipped = (
+                f"stamp {stamp} is {(self.last_update_stamp - stamp) * 1e-9:.3f} s before the last "
+                f"update (time_tolerance {self.config.time_tolerance} s)"
+            )
+            self.summary["stale_stamp"] += 1
+            return False
+        return True
+
+    def _covariance(self, covariance: Any, stats: UpdateStats) -> np.ndarray | None:
+        """A usable 6×6 PSD covariance, or None (missing or unusable; counted)."""
+        if covariance is None:
+            return None
+        cov = np.asarray(covariance, dtype=np.float64)
+        if cov.shape == (36,):
+            cov = cov.reshape(6, 6)
+        if cov.shape != (6, 6):
+            raise ValueError(f"pose_covariance must be 6x6 (or 36 values), got shape {cov.shape}")
+        if not np.isfinite(cov).all():
+            stats.warnings.append("pose covariance contains NaN/inf: ignored")
+            self.summary["bad_covariance"] += 1
+            return None
+        sym = 0.5 * (cov + cov.T)
+        w = np.linalg.eigvalsh(sym)
+        scale = max(1e-12, float(np.abs(w).max()))
+        if w.min() < -1e-9 * scale or not np.allclose(cov, cov.T, atol=1e-12 * scale + 1e-15):
+            stats.warnings.append("pose covariance not symmetric positive semi-definite: projected")
+            self.summary["non_psd_covariance"] += 1
+            return nearest_psd(sym)
+        return sym
+
+    # -- map location and motion --------------------------------------------------------------
+
+    def _move_to_track_point(self, base_to_map: np.ndarray) -> None:
+        cfg = self.config
+        track = base_to_map @ np.array([cfg.track_point_x, cfg.track_point_y, cfg.track_point_z, 1])
+        self._raw.move(track[:2])
+
+    def _motion_update(
+        self, base_to_map: np.ndarray, covariance: np.ndarray, stamp: int, stats: UpdateStats
+    ) -> None:
+        cfg = self.config
+        if self.last_update_stamp is not None and stamp < self.last_update_stamp:
+            return  # within time_tolerance: elevation_mapping ignores the motion update
+        x, y = self._raw.cell_positions()
+        elevation = self._raw.get("elevation")
+        inc = self._motion.update(base_to_map, covariance, stamp, x, y, elevation)
+        if inc is None:
+            return
+        var_inc, hvx, hvy, hvxy = inc
+        valid = np.isfinite(elevation) & np.isfinite(self._raw.get("variance"))
+        for name, delta in (
+            ("variance", var_inc),
+            ("horizontal_variance_x", hvx),
+            ("horizontal_variance_y", hvy),
+            ("horizontal_variance_xy", hvxy),
+        ):
+            layer = self._raw.get(name)
+            layer[valid] += delta[valid].astype(np.float32)
+        stats.cells_over_max_variance += clean(
+            self._flat_layers(),
+            cfg.min_variance,
+            cfg.max_variance,
+            cfg.min_horizontal_variance_value,
+            cfg.max_horizontal_variance,
+        )
+        stats.motion_updated = True
+
+    def update_motion(self, base_to_map: Any, pose_covariance: Any, stamp: int) -> UpdateStats:
+        """Motion-only update: move the map to the track point and grow the variances."""
+        stats = UpdateStats(stamp=int(stamp))
+        t0 = time.perf_counter()
+        pose = _as_transform(base_to_map, "base_to_map")
+        problem = _transform_problem(pose)
+        if problem:
+            stats.skipped = f"base_to_map {problem}"
+            self.summary["bad_transform"] += 1
+            return stats
+        if not self._check_stamp(int(stamp), stats):
+            return stats
+        self._move_to_track_point(pose)
+        cov = self._covariance(pose_covariance, stats)
+        if cov is not None:
+            self._motion_update(pose, cov, int(stamp), stats)
+        if self.last_update_stamp is None or stamp > self.last_update_stamp:
+            self.last_update_stamp = int(stamp)
+            self._raw.timestamp = int(stamp)
+        stats.timings["motion"] = time.perf_counter() - t0
+        return stats
+
+    # -- point clouds -------------------------------------------------------------------------
+
+    def add_point_cloud(
+        self,
+        points: Any,
+        stamp: int,
+        sensor_to_base: Any,
+        base_to_map: Any,
+        pose_covariance: Any = None,
+        colors: Any = None,
+        source: str | None = None,
+    ) -> UpdateStats:
+        """Fuse one point cloud into the raw map.
+
+        ``points``: (N, 3) in the sensor frame, or (H, W, 3) organized (needed by the stereo
+        model; NaN or (0, 0, 0) for no return). ``stamp``: int ns. Transforms: 4×4 homogeneous.
+        ``pose_covariance``: 6×6 (x y z rx ry rz) of the base in the map frame, or None.
+        ``colors``: (N,) packed RGB float32/uint32 or (N, 3) uint8. ``source``: the name or
+        topic of an ``input_sources`` entry whose sensor processor to use.
+        """
+        cfg = self.config
+        stamp = int(stamp)
+        stats = UpdateStats(stamp=stamp)
+        tick = time.perf_counter()
+        timings = stats.timings
+        sensor_cfg: SensorProcessorConfig = cfg.sensor_processor_for(source)
+
+        pts = np.asarray(points)
+        organized = pts.ndim == 3
+        if organized:
+            if pts.shape[2] < 3:
+                raise ValueError(f"organized points must be (H, W, 3), got {pts.shape}")
+            height, width = pts.shape[:2]
+            pts = pts[:, :, :3].reshape(-1, 3)
+        elif pts.ndim != 2 or pts.shape[1] < 3:
+            raise ValueError(f"points must be (N, 3) or (H, W, 3), got shape {pts.shape}")
+        else:
+            height = width = 0
+            pts = pts[:, :3]
+        stats.points_in = len(pts)
+        sensor_to_base = _as_transform(sensor_to_base, "sensor_to_base")
+        base_to_map = _as_transform(base_to_map, "base_to_map")
+        for name, t in (("sensor_to_base", sensor_to_base), ("base_to_map", base_to_map)):
+            problem = _transform_problem(t)
+            if problem:
+                stats.skipped = f"{name} {problem}"
+                self.summary["bad_transform"] += 1
+                return stats
+        if not self._check_stamp(stamp, stats):
+            return stats
+        packed = _packed_colors(colors, len(pts))
+        if sensor_cfg.type == "stereo" and not organized:
+            raise MappingError(
+                "the stereo sensor model needs an organized (H, W, 3) cloud for pixel coordinates"
+            )
+
+        # map location and motion prediction (before the measurement, as in the original)
+        t0 = time.perf_counter()
+        self._move_to_track_point(base_to_map)
+        cov = self._covariance(pose_covariance, stats)
+        if cov is not None:
+            self._motion_update(base_to_map, cov, stamp, stats)
+        if cfg.enable_continuous_cleanup:
+            self._raw.clear_all()
+        timings["motion"] = time.perf_counter() - t0
+
+        # filtering in the sensor frame
+        t0 = time.perf_counter()
+        pts = pts.astype(np.float32, copy=False)
+        mask = point_filter.valid_point_mask(pts)
+        stats.points_finite = int(np.count_nonzero(mask))
+        keep_idx = None if stats.points_finite == len(pts) else np.flatnonzero(mask)
+        rows = cols = None
+        col = packed
+        if keep_idx is not None:
+            pts = pts[keep_idx]
+            col = None if packed is None else packed[keep_idx]
+        if sensor_cfg.type == "stereo":
+            flat_idx = np.arange(len(mask)) if keep_idx is None else keep_idx
+            rows, cols = np.divmod(flat_idx, width)
+        if sensor_cfg.apply_voxelgrid_filter and len(pts):
+            rgb = None if col is None else _unpack_rgb(col)
+            pix = None if rows is None else np.stack([rows, cols], axis=1)
+            pts, (rgb, pix) = point_filter.voxel_grid(pts, sensor_cfg.voxelgrid_filter_size, rgb, pix)
+            col = None if rgb is None else _pack_rgb(np.rint(rgb).astype(np.uint8))
+            if pix is not None:
+                rows, cols = pix[:, 0], pix[:, 1]
+        stats.points_after_voxel = len(pts)
+        if sensor_cfg.type in ("structured_light", "stereo"):
+            depth = point_filter.depth_cutoff_mask(
+                pts, sensor_cfg.cutoff_min_depth, sensor_cfg.cutoff_max_depth
+            )
+            if not depth.all():
+                pts, col, rows, cols = _select(depth, pts, col, rows, cols)
+        stats.points_after_depth = len(pts)
+        timings["filtering"] = time.perf_counter() - t0
+
+        # transform to the map frame
+        t0 = time.perf_counter()
+        sensor_to_map = base_to_map @ sensor_to_base
+        pts_map = _transform_points(pts, sensor_to_map)
+        timings["transform"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        limits = point_filter.height_limit_mask(
+            pts_map[:, 2],
+            float(base_to_map[2, 3]),
+            sensor_cfg.ignore_points_below,
+            sensor_cfg.ignore_points_above,
+        )
+        if not limits.all():
+            pts, pts_map, col, rows, cols = _select(limits, pts, pts_map, col, rows, cols)
+        stats.points_after_height = len(pts)
+        timings["filtering"] += time.perf_counter() - t0
+
+        # point variances (sensor noise + robot rotation uncertainty)
+        t0 = time.perf_counter()
+        rot_cov = None if cov is None else cov[3:, 3:]
+        levers = None
+        if rot_cov is not None and np.any(rot_cov[:2, :2]):
+            levers = pts_map.astype(np.float64) - base_to_map[:3, 3]
+        variances = point_variances(
+            sensor_cfg, pts, sensor_to_map[:3, :3], levers, rot_cov, rows, cols, height
+        )
+        good = np.isfinite(variances) & (variances >= 0)
+        timings["variance"] = time.perf_counter() - t0
+        if not good.all():
+            stats.warnings.append(f"{int((~good).sum())} points with invalid variance dropped")
+            pts_map, variances, col = _select(good, pts_map, variances, col)
+        stats.points_valid_variance = len(pts_map)
+
+        # measurement update
+        t0 = time.perf_counter()
+        cells, inside = self._cell_indices(pts_map[:, 0], pts_map[:, 1])
+        stats.points_in_map = int(np.count_nonzero(inside))
+        if stats.points_in_map == 0:
+            stats.skipped = "no valid points inside the map"
+            self.summary["empty_cloud"] += 1
+            timings["update"] = time.perf_counter() - t0
+            self._finish(stamp, stats, tick)
+            return stats
+        if stats.points_in_map < len(cells):
+            cells, pts_map, variances, col = _select(inside, cells, pts_map, variances, col)
+        layers = self._flat_layers()
+        counts = measurement_update(
+            layers,
+            cells,
+            pts_map[:, 2],
+            variances,
+            col,
+            sensor_to_map[:3, 3],
+            self._seconds(stamp),
+            self._params,
+        )
+        timings["update"] = time.perf_counter() - t0
+        stats.points_used = counts.points_used
+        stats.cells_updated = counts.cells
+        stats.cells_initialized = counts.cells_initialized
+        stats.cells_fused = counts.cells_fused
+        stats.cells_ignored = counts.cells_ignored
+        stats.cells_raised = counts.cells_raised
+        stats.cells_noise = counts.cells_noise
+
+        t0 = time.perf_counter()
+        stats.cells_over_max_variance += clean(
+            layers,
+            cfg.min_variance,
+            cfg.max_variance,
+            cfg.min_horizontal_variance_value,
+            cfg.max_horizontal_variance,
+        )
+        timings["clean"] = time.perf_counter() - t0
+        self._finish(stamp, stats, tick)
+        return stats
+
+    def _finish(self, stamp: int, stats: UpdateStats, tick: float) -> None:
+        if self.last_update_stamp is None or stamp > self.last_update_stamp:
+            self.last_update_stamp = stamp
+        self._raw.timestamp = int(self.last_update_stamp)
+        cfg = self.config
+        if cfg.enable_visibility_cleanup and not cfg.enable_continuous_cleanup:
+            period = 1.0 / cfg.visibility_cleanup_rate if cfg.visibility_cleanup_rate > 0 else None
+            if period is not None:
+                if self.last_visibility_stamp is None:
+                    self.last_visibility_stamp = stamp
+                elif (stamp - self.last_visibility_stamp) * 1e-9 >= period:
+                    t0 = time.perf_counter()
+                    stats.cells_removed_visibility = self.visibility_cleanup(stamp)
+                    stats.timings["visibility"] = time.perf_counter() - t0
+                    self.last_visibility_stamp = stamp
+        for key in ("points_in", "points_in_map", "points_used", "cells_updated"):
+            self.summary[key] += getattr(stats, key)
+        self.summary["clouds"] += 1
+        del tick
+
+    # -- visibility clean-up and fusion -------------------------------------------------------
+
+    def visibility_cleanup(self, stamp: int) -> int:
+        """Remove cells that later rays passed beneath; returns the number of removed cells."""
+        m = self._raw
+        un = {name: m.get_unwrapped(name) for name in RAW_LAYERS if name != "color"}
+        valid = np.isfinite(un["elevation"]) & np.isfinite(un["variance"])
+        r = m.resolution
+        origin = m.position + 0.5 * m.length - 0.5 * r
+        n0, n1 = (int(s) for s in m.size)
+        cx = np.broadcast_to((origin[0] - r * np.arange(n0))[:, None], (n0, n1))
+        cy = np.broadcast_to((origin[1] - r * np.arange(n1))[None, :], (n0, n1))
+        max_h = visibility.max_height_layer(
+            un["lowest_scan_point"],
+            un["sensor_x_at_lowest_scan"],
+            un["sensor_y_at_lowest_scan"],
+            un["sensor_z_at_lowest_scan"],
+            valid,
+            cx,
+            cy,
+            float(origin[0]),
+            float(origin[1]),
+            r,
+        )
+        remove = visibility.cells_to_remove(
+            un["elevation"],
+            un["variance"],
+            un["time"],
+            max_h,
+            self._seconds(stamp),
+            self.config.scanning_duration,
+        )
+        for name in visibility.SCAN_LAYERS:
+            m.clear(name)
+        n = int(remove.sum())
+        if n:
+            elevation = un["elevation"]
+            elevation[remove] = np.nan
+            m.set_unwrapped("elevation", elevation)
+            self.summary["cells_removed_visibility"] += n
+        return n
+
+    def fuse(
+        self,
+        position: Any = None,
+        length: Any = None,
+        compute_variance: bool | None = None,
+    ) -> GridMap:
+        """The fused map (layers elevation, upper_bound, lower_bound, color [, variance]).
+
+        Without arguments the whole map; with ``position`` and ``length`` the submap around it
+        (fused from the whole raw map, returned with the submap's geometry).
+        """
+        m = self._raw
+        want_var = self.config.compute_fused_variance if compute_variance is None else compute_variance
+        target = None
+        if (position is None) != (length is None):
+            raise ValueError("fuse() needs both position and length, or neither")
+        if position is not None:
+            px, py = (float(v) for v in position)
+            lx, ly = (float(v) for v in length)
+            if not (lx > 0 and ly > 0):
+                raise ValueError(f"length must be positive, got {length!r}")
+            x, y = m.cell_positions()
+            half = 0.5 * m.resolution  # a cell belongs when it overlaps the requested area
+            inside = (np.abs(x - px) < 0.5 * lx + half) & (np.abs(y - py) < 0.5 * ly + half)
+            target = np.roll(inside, (-m.start_index[0], -m.start_index[1]), axis=(0, 1))
+        result = fusion.fuse_layers(
+            m.get_unwrapped("elevation"),
+            m.get_unwrapped("variance"),
+            m.get_unwrapped("horizontal_variance_x"),
+            m.get_unwrapped("horizontal_variance_y"),
+            m.get_unwrapped("horizontal_variance_xy"),
+            m.get_unwrapped("color"),
+            m.resolution,
+            target,
+            want_var,
+        )
+        layers = list(FUSED_LAYERS) + (["variance"] if want_var else [])
+        fused = GridMap(layers)
+        fused.set_geometry(m.length, m.resolution, m.position)
+        fused.set_start_index(m.start_index)
+        fused.set_basic_layers(["elevation", "upper_bound", "lower_bound"])
+        fused.frame_id = m.frame_id
+        fused.timestamp = m.timestamp
+        fused.set_unwrapped("elevation", result.elevation)
+        fused.set_unwrapped("upper_bound", result.upper_bound)
+        fused.set_unwrapped("lower_bound", result.lower_bound)
+        fused.set_unwrapped("color", result.color)
+        if want_var and result.variance is not None:
+            fused.set_unwrapped("variance", result.variance)
+        if position is not None and hasattr(fused, "get_submap"):
+            return fused.get_submap(position, length)
+        return fused
+
+
+# ------------------------------------------------------------------------------------------
+# helpers
+
+
+def _transform_points(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
+    """R·p + t for (N, 3) float32 points, column by column.
+
+    Avoids BLAS for the 3×3 product: multi-threaded BLAS on a (N, 3) × (3, 3) product is slower
+    than plain ufuncs when the cores are busy.
+    """
+    out = np.empty((len(points), 3), dtype=np.float32)
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    tmp = np.empty(len(points), dtype=np.float32)
+    for k in range(3):
+        col = out[:, k]
+        r = transform[k]
+        np.multiply(x, np.float32(r[0]), out=tmp)
+        tmp += np.float32(r[3])
+        col[...] = tmp
+        np.multiply(y, np.float32(r[1]), out=tmp)
+        col += tmp
+        np.multiply(z, np.float32(r[2]), out=tmp)
+        col += tmp
+    return out
+
+
+def _select(mask: np.ndarray, *arrays: np.ndarray | None) -> list[np.ndarray | None]:
+    return [None if a is None else a[mask] for a in arrays]
+
+
+def _packed_colors(colors: Any, n: int) -> np.ndarray | None:
+    """Colours as float32 carrying packed 0xRRGGBB bits (PCL "rgb"), or None."""
+    if colors is None:
+        return None
+    c = np.asarray(colors)
+    if c.ndim == 3:
+        c = c.reshape(-1, c.shape[-1])
+    if c.ndim == 2 and c.shape[1] >= 3:
+        if len(c) != n:
+            raise ValueError(f"colors has {len(c)} rows for {n} points")
+        return _pack_rgb(c[:, :3].astype(np.uint8))
+    c = c.reshape(-1)
+    if len(c) != n:
+        raise ValueError(f"colors has {len(c)} values for {n} points")
+    if c.dtype == np.float32:
+        return c
+    if np.issubdtype(c.dtype, np.integer):
+        return (c.astype(np.uint32) & np.uint32(0xFFFFFF)).view(np.float32)
+    raise ValueError(f"colors must be packed float32/uint32 or (N, 3) uint8, got {c.dtype}")
+
+
+def _pack_rgb(rgb: np.ndarray) -> np.ndarray:
+    r = rgb[:, 0].astype(np.uint32)
+    g = rgb[:, 1].astype(np.uint32)
+    b = rgb[:, 2].astype(np.uint32)
+    return ((r << 16) | (g << 8) | b).view(np.float32)
+
+
+def _unpack_rgb(packed: np.ndarray) -> np.ndarray:
+    bits = np.ascontiguousarray(packed, dtype=np.float32).view(np.uint32)
+    return np.stack([(bits >> 16) & 255, (bits >> 8) & 255, bits & 255], axis=1).astype(np.float64)
