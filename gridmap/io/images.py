@@ -248,7 +248,7 @@ def save_layer_png(
     for key, value in image.text.items():
         info.add_text(_TEXT_PREFIX + key, value)
     pil = Image.fromarray(image.pixels)
-    options: dict[str, object] = {"pnginfo": info}
+    options: dict[str, object] = {"pnginfo": info, "compress_level": 3}  # fast, as small as 6
     if image.nodata is not None:
         options["transparency"] = image.nodata
     with atomic_output(path, overwrite) as tmp:
