@@ -171,6 +171,8 @@ def test_interrupt_finalizes_what_was_written(tmp_path: Path) -> None:
 def test_bad_arguments(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"ROS 1 bag needs a \.bag name"):
         BagWriter(tmp_path / "x", ros_version=1)
+    with pytest.raises(ValueError, match="typestore holds ROS 2 types, the bag is ROS 1"):
+        BagWriter(tmp_path / "x.bag", typestore=get_typestore(2))
     with pytest.raises(ValueError, match="unknown storage"):
         BagWriter(tmp_path / "x", storage="zip")
     with BagWriter(tmp_path / "y") as bag:
@@ -197,3 +199,16 @@ def test_atomic_output(tmp_path: Path) -> None:
         tmp.write_bytes(b"new")
     assert target.read_bytes() == b"new"
     assert [p.name for p in tmp_path.iterdir()] == ["maps.npz"]
+
+
+@pytest.mark.parametrize("name", ["g.bag", "g.mcap"])
+def test_write_grid_map(tmp_path: Path, name: str) -> None:
+    m = _map(3.0)
+    m.add("extra", 1.0)
+    m.timestamp = 77
+    with BagWriter(tmp_path / name) as bag:
+        bag.write_grid_map("/elevation_map", m, layers=["elevation"], latched=True)
+        bag.write_grid_map("/elevation_map", m, stamp_ns=99)
+    got = _read_back(tmp_path / name, 1 if name.endswith(".bag") else 2)
+    assert got["stamps"] == {"/elevation_map": [77, 99]}
+    assert [x.layers for x in got["maps"]] == [["elevation"], ["elevation", "extra"]]

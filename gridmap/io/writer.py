@@ -211,6 +211,12 @@ class BagWriter:
             from gridmap.io.typestore import get_typestore
 
             typestore = get_typestore(ros_version)
+        header_fields = [name for name, _ in typestore.fielddefs["std_msgs/msg/Header"][1]]
+        if ("seq" in header_fields) != (ros_version == 1):
+            raise ValueError(
+                f"{self.path}: the typestore holds ROS {3 - ros_version} types, "
+                f"the bag is ROS {ros_version}"
+            )
         self.typestore = typestore
         self._topics: dict[str, _Topic] = {}
         self._writer: Rosbag1Writer | Rosbag2Writer | None = None
@@ -366,6 +372,24 @@ class BagWriter:
         else:
             data = self.typestore.serialize_cdr(msg, entry.msgtype)
         self.write_raw(topic, stamp_ns, data)
+
+    def write_grid_map(
+        self,
+        topic: str,
+        grid_map: Any,
+        stamp_ns: int | None = None,
+        layers: Any = None,
+        latched: bool = False,
+    ) -> None:
+        """Convert ``grid_map`` to this bag's GridMap layout and write it on ``topic``.
+
+        ``stamp_ns`` defaults to the map's timestamp; ``layers`` selects layers (default all).
+        """
+        from gridmap.io.grid_map_msg import GRID_MAP_MSGTYPE, grid_map_to_message
+
+        self.add_topic(topic, GRID_MAP_MSGTYPE, latched=latched)
+        msg = grid_map_to_message(grid_map, self.typestore, self.ros_version, layers=layers)
+        self.write(topic, grid_map.timestamp if stamp_ns is None else stamp_ns, msg)
 
     def write_raw(self, topic: str, stamp_ns: int, data: bytes | memoryview) -> None:
         """Write already serialized bytes (in the bag's ROS version encoding) onto ``topic``."""
