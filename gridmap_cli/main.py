@@ -17,6 +17,7 @@ from gridmap.errors import GridMapError
 
 # command name -> "module:attribute" of its click command
 COMMANDS: dict[str, str] = {
+    "info": "gridmap_cli.info:info",
     "replay": "gridmap_cli.replay:replay_command",
     "export": "gridmap_cli.export:export",
     "simulate": "gridmap_cli.simulate:simulate",

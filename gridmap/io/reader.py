@@ -644,12 +644,14 @@ def _rosbag2_storage(reader: Any) -> tuple[str, str | None]:
 
 
 def _rosbag1_compression(reader: Any) -> str | None:
-    chunks = getattr(reader, "chunk_infos", None) or []
-    kinds: set[str] = set()
-    for chunk in chunks[:1]:
-        kinds.add(str(getattr(chunk, "compression", "") or ""))
-    kinds.discard("")
-    kinds.discard("none")
+    try:
+        from rosbags.rosbag1.reader import decompressors
+    except ImportError:  # pragma: no cover - rosbags internals moved
+        return None
+    names = {id(function): name for name, function in decompressors.items()}
+    chunks = getattr(reader, "chunks", None) or {}
+    kinds = {names.get(id(chunk.decompressor), "") for chunk in chunks.values()}
+    kinds -= {"", "none"}
     return ", ".join(sorted(kinds)) or None
 
 

@@ -1,0 +1,206 @@
+"""``gridmap info LOG...``: what a log holds, like ``ros2 bag info``, plus grid map geometry.
+
+For grid_map_msgs/GridMap topics the first message's geometry and layers are shown, for
+sensor_msgs/PointCloud2 topics the first message's fields and point counts. PCD and PLY files
+are summarized too.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+
+from gridmap.errors import GridMapError, LogReadError
+
+GRID_MAP = "grid_map_msgs/msg/GridMap"
+POINT_CLOUD = "sensor_msgs/msg/PointCloud2"
+_POINTFIELD_NAMES = {1: "i8", 2: "u8", 3: "i16", 4: "u16", 5: "i32", 6: "u32", 7: "f32", 8: "f64"}
+
+
+@click.command("info")
+@click.argument("log", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--msg-path",
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="Extra .msg/.idl definitions (file or folder, repeatable).",
+)
+@click.option(
+    "--no-details", is_flag=True, help="Skip decoding first GridMap / PointCloud2 messages."
+)
+def info(log: tuple[Path, ...], msg_path: tuple[Path, ...], no_details: bool) -> None:
+    """Show topics, types, counts and time span of LOG; GridMap geometry and layers.
+
+    LOG is a ROS 1 .bag, a ROS 2 bag folder, a .mcap / .db3 file (MCAP with ROS 1 encoding
+    too), or several of them read as one log; or a .pcd / .ply point cloud.
+    """
+    if len(log) == 1 and log[0].suffix.lower() in (".pcd", ".ply"):
+        click.echo(_cloud_file_summary(log[0]))
+        return
+    from gridmap.io.reader import open_log
+
+    with open_log(list(log), msg_path) as reader:
+        click.echo(format_log_info(reader, details=not no_details))
+
+
+def format_log_info(reader: Any, details: bool = True) -> str:
+    """The text ``gridmap info`` prints for an opened :class:`~gridmap.io.reader.LogReader`."""
+    lines = []
+    files = reader.files
+    for i, file in enumerate(files):
+        label = "Files:" if i == 0 else ""
+        extra = f", {file.compression}" if file.compression else ""
+        lines.append(f"{label:<14}{file.path} ({file.storage}{extra}, {file.message_count} msgs)")
+    storages = sorted({f.storage for f in files})
+    lines.append(f"{'ROS version:':<14}{reader.ros_version}")
+    lines.append(f"{'Storage:':<14}{', '.join(storages)}")
+    lines.append(f"{'Duration:':<14}{reader.duration / 1e9:.9f} s")
+    lines.append(f"{'Start:':<14}{_format_time(reader.start_time)}")
+    lines.append(f"{'End:':<14}{_format_time(reader.end_time)}")
+    lines.append(f"{'Messages:':<14}{reader.message_count}")
+    lines.append(f"Topics ({len(reader.topics)}):")
+    name_width = max((len(n) for n in reader.topics), default=0)
+    type_width = max((len(t.msgtype) for t in reader.topics.values()), default=0)
+    for name, topic in reader.topics.items():
+        flags = []
+        if topic.latched:
+            flags.append("latched")
+        if topic.connections > 1:
+            flags.append(f"{topic.connections} connections")
+        if not topic.readable:
+            flags.append("UNREADABLE")
+        suffix = f"  [{', '.join(flags)}]" if flags else ""
+        lines.append(
+            f"  {name:<{name_width}}  {topic.msgtype:<{type_width}}  {topic.count:>7} msgs  "
+            f"{topic.serialization_format}{suffix}"
+        )
+    if details:
+        lines.extend(_details(reader))
+    if reader.unreadable:
+        lines.append("Unreadable topics:")
+        lines.extend(f"  {name}: {reason}" for name, reason in reader.unreadable.items())
+    if reader.skipped:
+        lines.append(f"Skipped messages (failed to decode): {reader.skipped}")
+    return "\n".join(lines)
+
+
+def _details(reader: Any) -> list[str]:
+    lines: list[str] = []
+    for name in reader.topics_of_type(GRID_MAP):
+        record = _first(reader, name)
+        if record is not None:
+            lines.append(f"GridMap {name} (first message):")
+            lines.extend(f"  {line}" for line in grid_map_summary(record.msg))
+    for name in reader.topics_of_type(POINT_CLOUD):
+        record = _first(reader, name)
+        if record is not None:
+            lines.append(f"PointCloud2 {name} (first message):")
+            lines.extend(f"  {line}" for line in point_cloud_summary(record.msg))
+    return lines
+
+
+def _first(reader: Any, topic: str) -> Any:
+    try:
+        return reader.first_message(topic)
+    except LogReadError:
+        raise
+    except GridMapError:
+        return None
+
+
+def grid_map_summary(msg: Any) -> list[str]:
+    """Geometry and layers of a grid_map_msgs/GridMap message (ROS 1 or ROS 2 layout)."""
+    grid = msg.info
+    header = getattr(msg, "header", None) or getattr(grid, "header", None)
+    resolution = float(grid.resolution)
+    size = (
+        (round(grid.length_x / resolution), round(grid.length_y / resolution))
+        if resolution > 0
+        else (0, 0)
+    )
+    position = grid.pose.position
+    frame = header.frame_id if header is not None else ""
+    stamp = (header.stamp.sec * 1_000_000_000 + header.stamp.nanosec) if header else 0
+    lines = [
+        f"size {size[0]} x {size[1]} cells, resolution {resolution:g} m, "
+        f"length {grid.length_x:.6g} x {grid.length_y:.6g} m",
+        f"position ({position.x:.6g}, {position.y:.6g}, {position.z:.6g}) in frame "
+        f"'{frame}', stamp {stamp / 1e9:.9f} s",
+        f"start index ({msg.outer_start_index}, {msg.inner_start_index})",
+    ]
+    cells = size[0] * size[1]
+    layers = []
+    for index, layer in enumerate(msg.layers):
+        if index < len(msg.data):
+            values = np.asarray(msg.data[index].data)
+            finite = int(np.isfinite(values).sum())
+            note = "" if values.size == cells else f", {values.size} values for {cells} cells!"
+            layers.append(f"{layer} ({finite} of {values.size} finite{note})")
+        else:
+            layers.append(f"{layer} (no data)")
+    lines.append(f"layers: {', '.join(layers) or 'none'}")
+    lines.append(f"basic layers: {', '.join(msg.basic_layers) or 'none'}")
+    return lines
+
+
+def point_cloud_summary(msg: Any) -> list[str]:
+    """Fields and point counts of a sensor_msgs/PointCloud2 message."""
+    from gridmap.io.pointcloud2 import pointcloud2_to_array
+
+    fields = ", ".join(
+        f"{f.name}:{_POINTFIELD_NAMES.get(int(f.datatype), '?')}"
+        + (f"[{f.count}]" if f.count > 1 else "")
+        + f"@{f.offset}"
+        for f in msg.fields
+    )
+    total = int(msg.height) * int(msg.width)
+    shape = f"{msg.height} x {msg.width} (organized)" if msg.height > 1 else f"{msg.width}"
+    lines = [
+        f"points: {shape} = {total}, point_step {msg.point_step}, "
+        f"{'big' if msg.is_bigendian else 'little'}-endian, frame '{msg.header.frame_id}'",
+        f"fields: {fields}",
+    ]
+    try:
+        cloud = pointcloud2_to_array(msg)
+    except GridMapError as error:
+        lines.append(f"cannot decode: {error}")
+    else:
+        lines.append(f"valid points (finite, not all-zero): {len(cloud)}")
+    return lines
+
+
+def _cloud_file_summary(path: Path) -> str:
+    from gridmap.io.pcd import read_pcd
+    from gridmap.io.ply import read_ply
+
+    reader = read_pcd if path.suffix.lower() == ".pcd" else read_ply
+    cloud = reader(path, remove_nans=False)
+    finite = np.isfinite(cloud.xyz).all(axis=1)
+    lines = [
+        f"{'File:':<14}{path}",
+        f"{'Points:':<14}{len(cloud)}"
+        + (f" ({cloud.height} x {cloud.width} organized)" if cloud.height > 1 else ""),
+        f"{'Finite:':<14}{int(finite.sum())}",
+        f"{'Colour:':<14}{'yes' if cloud.colors is not None else 'no'}",
+        f"{'Fields:':<14}{', '.join(['x', 'y', 'z', *cloud.fields]) or 'x, y, z'}",
+    ]
+    if finite.any():
+        low, high = cloud.xyz[finite].min(axis=0), cloud.xyz[finite].max(axis=0)
+        lines.append(
+            f"{'Bounds:':<14}x {low[0]:.3f}..{high[0]:.3f}, y {low[1]:.3f}..{high[1]:.3f}, "
+            f"z {low[2]:.3f}..{high[2]:.3f} m"
+        )
+    return "\n".join(lines)
+
+
+def _format_time(stamp: int) -> str:
+    seconds, nanoseconds = divmod(int(stamp), 1_000_000_000)
+    try:
+        when = dt.datetime.fromtimestamp(seconds, tz=dt.timezone.utc)
+    except (OverflowError, OSError, ValueError):
+        return f"{seconds}.{nanoseconds:09d} s"
+    return f"{when:%Y-%m-%d %H:%M:%S}.{nanoseconds:09d} UTC ({seconds}.{nanoseconds:09d})"

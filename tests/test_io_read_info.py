@@ -1,0 +1,80 @@
+"""`gridmap info` through click's CliRunner on real logs and bad inputs."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from gridmap_cli.main import cli
+
+
+def run(*args: str):
+    return CliRunner().invoke(cli, ["info", *args])
+
+
+def test_info_grid_map_demo(shared_data: Path) -> None:
+    result = run(str(shared_data / "real" / "grid_map_demo.bag"))
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert "ROS version:  1" in out
+    assert re.search(r"/grid_map\s+grid_map_msgs/msg/GridMap\s+1 msgs\s+ros1", out)
+    assert "size 40 x 120 cells, resolution 0.03 m" in out
+    assert "frame 'map'" in out
+    assert re.search(r"layers: elevation \(\d+ of 4800 finite\)", out)
+
+
+def test_info_luminar_point_clouds(shared_data: Path) -> None:
+    result = run(str(shared_data / "real" / "luminar_lidar_odom.bag"))
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert "(rosbag1, lz4, 15 msgs)" in out
+    assert "Duration:     7.588637635 s" in out
+    assert re.search(r"/luminar_pointcloud\s+sensor_msgs/msg/PointCloud2\s+5 msgs", out)
+    assert "fields: x:f32@0, y:f32@4, z:f32@8, intensity:f32@16" in out
+    assert "points: 35707 = 35707, point_step 32" in out
+
+
+def test_info_ouster_mcap_and_no_details(shared_data: Path) -> None:
+    path = str(shared_data / "real" / "ouster_os1_ros1.mcap")
+    out = run(path).output
+    assert "64 x 2048 (organized) = 131072" in out
+    assert "Messages:     273" in out
+    short = run(path, "--no-details")
+    assert short.exit_code == 0
+    assert "organized" not in short.output
+
+
+def test_info_reports_unreadable_topics(shared_data: Path) -> None:
+    path = shared_data / "formats" / "rosbag2" / "mcap_bag_with_topics_and_service_events"
+    result = run(str(path))
+    assert result.exit_code == 0, result.output
+    assert "Unreadable topics:" in result.output
+    assert "/test_service1/_service_event: a service event type" in result.output
+
+
+def test_info_bad_inputs_exit_1_with_one_line(tmp_path: Path, shared_data: Path) -> None:
+    junk = tmp_path / "junk.bag"
+    junk.write_text("not a bag")
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes((shared_data / "real" / "grid_map_demo.bag").read_bytes()[:5000])
+    for path in (
+        tmp_path / "missing.bag",
+        junk,
+        cut,
+        shared_data / "formats" / "rosbag2" / "mcap_wrong_rmw_test",
+    ):
+        result = run(str(path))
+        assert result.exit_code == 1
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("Error: ")
+        assert str(path) in lines[0]
+        assert "Traceback" not in result.output
+
+
+def test_info_point_cloud_file(shared_data: Path) -> None:
+    result = run(str(shared_data / "real" / "outdoor_lidar_scan.pcd"))
+    assert result.exit_code == 0, result.output
+    assert "Points:       69088" in result.output
+    assert "intensity" in result.output
