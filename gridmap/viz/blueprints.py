@@ -79,9 +79,13 @@ def demo_blueprint(
     timeline: str = "sim_time",
     eye: tuple[Sequence[float], Sequence[float]] | None = None,
     text_path: str | None = "description",
+    extra_2d: Sequence[str] = (),
 ) -> rrb.Blueprint:
-    """Layout for the demos: 3-D view left; layer images (and stats, description) right."""
-    views = layer_views(map_path, layers)
+    """Layout for the demos: 3-D view left; layer images (and ``extra_2d`` 2-D views, stats,
+    description) right.
+    """
+    views: list[rrb.View] = [*layer_views(map_path, layers)]
+    views += [rrb.Spatial2DView(origin=o, name=o, background=_BACKGROUND) for o in extra_2d]
     right: list[rrb.Container | rrb.View] = []
     shares: list[float] = []
     if len(views) == 1:
