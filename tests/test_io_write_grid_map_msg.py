@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rosbags.highlevel import AnyReader
 
 from gridmap.errors import MessageConversionError
@@ -179,3 +181,35 @@ def test_cpp_written_demo_bag(shared_data: Path) -> None:
     again = store.serialize_ros1(grid_map_to_message(m, store), GRID_MAP_MSGTYPE)
     assert bytes(again) == bytes(raw)
     assert store.generate_msgdef(GRID_MAP_MSGTYPE)[1] == connection.digest
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    size=st.tuples(st.integers(1, 12), st.integers(1, 12)),
+    resolution=st.sampled_from([0.01, 0.03, 0.05, 0.1, 0.25]),
+    position=st.tuples(st.floats(-50, 50), st.floats(-50, 50)),
+    shift=st.tuples(st.floats(-2, 2), st.floats(-2, 2)),
+    version=st.sampled_from([1, 2]),
+)
+def test_round_trip_property(size, resolution, position, shift, version) -> None:
+    """Any geometry, any move: message → map gives back the same buffer, start and geometry."""
+    store = _STORES[version]
+    m = GridMap(["a", "b"])
+    m.set_geometry((size[0] * resolution, size[1] * resolution), resolution, position)
+    rng = np.random.default_rng(0)
+    m["a"][:] = rng.normal(size=m.size)
+    m["b"][:] = np.where(rng.random(m.size) < 0.3, np.nan, 1.0)
+    m.move((position[0] + shift[0], position[1] + shift[1]))
+    back = message_to_grid_map(
+        _deserialize(store, _serialize(store, grid_map_to_message(m, store), version), version)
+    )
+    np.testing.assert_array_equal(back.size, m.size)
+    np.testing.assert_array_equal(back.start_index, m.start_index)
+    np.testing.assert_array_equal(back.position, m.position)
+    np.testing.assert_array_equal(back.length, m.length)
+    for layer in ("a", "b"):
+        assert back[layer].tobytes() == m[layer].tobytes()
+        np.testing.assert_array_equal(back.get_unwrapped(layer), m.get_unwrapped(layer))
+
+
+_STORES = {1: get_typestore(1), 2: get_typestore(2)}
