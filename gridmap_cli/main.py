@@ -21,6 +21,9 @@ COMMANDS: dict[str, str] = {
     "replay": "gridmap_cli.replay:replay_command",
     "export": "gridmap_cli.export:export",
     "simulate": "gridmap_cli.simulate:simulate",
+    "demo": "gridmap_cli.demo:demo",
+    "view": "gridmap_cli.view:view",
+    "filters": "gridmap_cli.filters:filters",
 }
 
 
