@@ -246,3 +246,23 @@ def test_log_definition_differing_from_builtin_decodes_with_the_log_one(tmp_path
         assert record.stamp == 5_000_000_000
         np.testing.assert_array_equal(record.msg.values, [1.5, 2.5])
         assert "my_msgs/msg/Reading" in log.typestore.fielddefs
+
+
+@pytest.mark.parametrize("mode", ["FILE", "MESSAGE"])
+@pytest.mark.parametrize("storage", ["SQLITE3", "MCAP"])
+def test_compressed_rosbag2_folders(tmp_path: Path, mode: str, storage: str) -> None:
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+
+    store = get_typestore(2)
+    string = store.types["std_msgs/msg/String"]
+    path = tmp_path / "bag"
+    writer = Ros2Writer(path, version=8, storage_plugin=getattr(StoragePlugin, storage))
+    writer.set_compression(getattr(CompressionMode, mode), CompressionFormat.ZSTD)
+    with writer:
+        conn = writer.add_connection("/s", "std_msgs/msg/String", typestore=store)
+        for i in range(5):
+            raw = store.serialize_cdr(string(data=f"m{i}"), "std_msgs/msg/String")
+            writer.write(conn, 100 + i, bytes(raw))
+    with open_log(path) as log:
+        assert [r.msg.data for r in log.messages()] == [f"m{i}" for i in range(5)]
+        assert log.files[0].compression == f"zstd ({mode.lower()})"
