@@ -34,6 +34,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from gridmap.errors import ConfigError, GridMapError, LogReadError
+from gridmap.io.typestore import time_to_ns
 
 logger = logging.getLogger(__name__)
 
@@ -106,6 +107,7 @@ class ReplayOptions:
     map_frame: str | None = None
     base_frame: str | None = None
     pose_tolerance: float = 0.1
+    stamps: str = "auto"
     pose_wait: float = 0.5
     rrd_max_points: int = 20_000
     msg_paths: Sequence[Path | str] = ()
@@ -200,15 +202,6 @@ class Progress:
 # -- poses and transforms --------------------------------------------------------------------
 
 
-def _transform(translation: Sequence[float], quaternion: Sequence[float]) -> np.ndarray:
-    out = np.eye(4)
-    q = np.asarray(quaternion, dtype=np.float64)
-    norm = np.linalg.norm(q)
-    out[:3, :3] = Rotation.from_quat(q / norm if norm > 0 else [0, 0, 0, 1.0]).as_matrix()
-    out[:3, 3] = translation
-    return out
-
-
 class PoseTrack:
     """Time-stamped poses (4×4, optional 6×6 covariance) interpolated by lerp/slerp.
 
@@ -299,20 +292,24 @@ class FrameTree:
         self.static: dict[str, tuple[str, np.ndarray]] = {}
         self.dynamic: dict[str, tuple[str, PoseTrack]] = {}
 
-    def add_message(self, msg: Any, static: bool) -> None:
-        """Add every transform of a tf2_msgs/TFMessage."""
+    def add_message(self, msg: Any, static: bool, stamp: int | None = None) -> None:
+        """Add every transform of a tf2_msgs/TFMessage (``stamp`` overrides header stamps)."""
+        from gridmap.io.transforms import transform_msg_to_matrix
+
         for tf in msg.transforms:
             parent = _strip(tf.header.frame_id)
             child = _strip(tf.child_frame_id)
             if not parent or not child or parent == child:
                 continue
-            t = tf.transform.translation
-            q = tf.transform.rotation
-            matrix = _transform((t.x, t.y, t.z), (q.x, q.y, q.z, q.w))
+            try:
+                matrix = transform_msg_to_matrix(tf.transform)
+            except ValueError:  # zero quaternion
+                continue
             if static:
                 self.static[child] = (parent, matrix)
             else:
-                stamp = int(tf.header.stamp.sec) * _NS + int(tf.header.stamp.nanosec)
+                if stamp is None:
+                    stamp = time_to_ns(tf.header.stamp)
                 entry = self.dynamic.get(child)
                 if entry is None or entry[0] != parent:
                     entry = (parent, PoseTrack(self.keep_ns))
@@ -411,6 +408,7 @@ class Replay:
         self.base_frame = ""
         self.map_frame = ""
         self.sensor_to_base_fixed: np.ndarray | None = None
+        self.use_log_time = False
         self._rrd_logged_static = False
         self._png_count = 0
 
@@ -423,7 +421,8 @@ class Replay:
 
     def _warn(self, text: str) -> None:
         self.summary.warnings.append(text)
-        logger.warning("%s", text)
+        # Reported through the progress notes and the summary; the log record is for libraries.
+        logger.info("warning: %s", text)
         self.progress.note("warning", text)
 
     def _log_paths(self) -> list[Path]:
@@ -510,7 +509,7 @@ class Replay:
     def _first_cloud(self, reader: Any, topics: list[str]) -> Any:
         with contextlib.closing(reader.messages(topics)) as stream:
             for message in stream:
-                return message.msg
+                return message
         raise LogReadError(f"{reader.name}: the cloud topic(s) {', '.join(topics)} hold no message")
 
     def _resolve_frames(self, reader: Any, pose_topic: str | None, pose_type: str) -> None:
@@ -542,6 +541,10 @@ class Replay:
                 base = (in_sensor_chain or below or [""])[0]
             if not base:
                 base = frames.static_root(sensor)
+                self._warn(
+                    f"{pose_topic} names no child frame and no /tf transform hangs below "
+                    f"{frame}; taking {base} as the robot base (use --base-frame to say otherwise)"
+                )
             self.base_frame = _strip(base)
         else:
             if not frames.dynamic:
@@ -601,14 +604,15 @@ class Replay:
             values = {key.split("/", 1)[1]: value for key, value in params.items()}
             cfg.sensor_processor = dataclasses.replace(cfg.sensor_processor, **values)
         if config_path is None:
-            laser = cfg.sensor_processor.type == "laser"
-            cfg.length_in_x = cfg.length_in_y = 30.0 if laser else 4.0
-            cfg.resolution = 0.1 if laser else 0.02
-            if laser:
+            length, resolution, reach = _map_size_for(first_cloud)
+            cfg.length_in_x = cfg.length_in_y = length
+            cfg.resolution = resolution
+            if cfg.sensor_processor.type == "laser":
+                # elevation_mapping's 3 cm limit is meant for short-range cameras.
                 cfg.max_variance = max(cfg.max_variance, 0.05)
             self._pick(
-                f"map: {cfg.length_in_x:g} × {cfg.length_in_y:g} m at {cfg.resolution:g} m "
-                "(no --config)"
+                f"map: {length:g} × {length:g} m at {resolution:g} m, from the first cloud's "
+                f"reach ({reach:.1f} m for 95 % of its points; no --config)"
             )
         cfg.map_frame_id = self.map_frame
         cfg.robot_base_frame_id = self.base_frame
@@ -662,12 +666,38 @@ class Replay:
             self.png_dir.mkdir(parents=True, exist_ok=True)
             self.summary.outputs["png"] = Path(opts.png)
 
+    def _choose_clock(self, reader: Any, first_cloud: Any) -> bool:
+        """Whether to pair clouds and poses by log time instead of header stamps."""
+        choice = self.options.stamps
+        if choice in ("header", "log"):
+            if choice == "log":
+                self._pick("stamps: log (receive) time, as asked")
+            return choice == "log"
+        if self.options.static:
+            return False
+        topic = self.pose_topic or "/tf"
+        first_pose = reader.first_message(topic)
+        if first_pose is None:
+            return False
+        stamp = first_pose.stamp
+        if topic == "/tf" and first_pose.msg.transforms:
+            stamp = time_to_ns(first_pose.msg.transforms[0].header.stamp)
+        header_gap = abs(first_cloud.stamp - stamp)
+        log_gap = abs(first_cloud.log_time - first_pose.log_time)
+        if header_gap > 3600 * _NS and log_gap < header_gap:
+            self._pick(
+                f"stamps: log time — the clouds' header stamps ({first_cloud.stamp / 1e9:.1f} s) "
+                f"and {topic}'s ({stamp / 1e9:.1f} s) come from different clocks"
+            )
+            return True
+        return False
+
     def _timed(self, stage: str) -> _Timer:
         return _Timer(self.summary, stage)
 
     # -- processing ------------------------------------------------------------------------
 
-    def _on_pose(self, msg: Any) -> None:
+    def _on_pose(self, msg: Any, stamp: int | None = None) -> None:
         from gridmap.io.poses import pose_from_message
 
         try:
@@ -680,7 +710,7 @@ class Replay:
         cov = pose.covariance
         if cov is not None and not np.all(np.isfinite(cov)):
             cov = None
-        self.poses.add(pose.stamp, pose.matrix, cov)
+        self.poses.add(pose.stamp if stamp is None else stamp, pose.matrix, cov)
 
     def _latest_pose_stamp(self) -> int | None:
         if self.options.static:
@@ -919,7 +949,8 @@ class Replay:
             clouds, self.pose_topic, pose_type = self._select_topics(reader)
             self._read_static_tf(reader)
             self._discover_dynamic_tf(reader)
-            first = self._first_cloud(reader, clouds)
+            first_record = self._first_cloud(reader, clouds)
+            first = first_record.msg
             self.sensor_frame = _strip(first.header.frame_id)
             if not opts.static and self.pose_topic is None and not self.frames.dynamic:
                 raise ConfigError(
@@ -928,6 +959,7 @@ class Replay:
                     "with --static if the sensor stood still"
                 )
             self._resolve_frames(reader, self.pose_topic, pose_type)
+            self.use_log_time = self._choose_clock(reader, first_record)
             cfg = self._mapping_config(first)
             self.fuse_rate = (
                 float(cfg.fused_map_publishing_rate) if opts.fuse_rate is None else opts.fuse_rate
@@ -955,16 +987,20 @@ class Replay:
                     for message in _timed_iter(stream, self.summary, "read"):
                         first_time = message.log_time if first_time is None else first_time
                         last_time = message.log_time
+                        stamp = message.log_time if self.use_log_time else None
                         if message.topic in clouds:
                             self.pending.append(
                                 _Pending(
-                                    message.stamp, message.log_time, message.topic, message.msg
+                                    message.stamp if stamp is None else stamp,
+                                    message.log_time,
+                                    message.topic,
+                                    message.msg,
                                 )
                             )
                         elif message.topic == self.pose_topic:
-                            self._on_pose(message.msg)
+                            self._on_pose(message.msg, stamp)
                         elif message.topic == "/tf":
-                            self.frames.add_message(message.msg, static=False)
+                            self.frames.add_message(message.msg, static=False, stamp=stamp)
                         self._drain(message.log_time)
                 except LogReadError as error:
                     self._warn(f"{error}; the part before was processed")
@@ -1038,6 +1074,30 @@ def _timed_iter(stream: Iterator[Any], summary: ReplaySummary, stage: str) -> It
         yield item
 
 
+def _nice_up(value: float) -> float:
+    """The smallest of 1, 2, 5 × 10^k that is >= value."""
+    exponent = math.floor(math.log10(value))
+    for mantissa in (1.0, 2.0, 5.0, 10.0):
+        candidate = mantissa * 10.0**exponent
+        if candidate >= value * (1 - 1e-9):
+            return float(f"{candidate:.6g}")
+    return 10.0 ** (exponent + 1)
+
+
+def _map_size_for(cloud_msg: Any) -> tuple[float, float, float]:
+    """(length, resolution, reach): a square map covering 95 % of a cloud, about 300 cells wide."""
+    from gridmap.io.pointcloud2 import pointcloud2_to_array
+
+    try:
+        xyz = pointcloud2_to_array(cloud_msg).xyz
+    except GridMapError:
+        xyz = np.zeros((0, 3))
+    reach = float(np.percentile(np.linalg.norm(xyz, axis=1), 95)) if len(xyz) else 2.0
+    length = min(max(_nice_up(2.0 * reach), 2.0), 200.0)
+    resolution = _nice_up(length / 300.0)
+    return length, resolution, reach
+
+
 def _points_kept(result: Any, default: int) -> int:
     """Points the mapper used, from whatever its add_point_cloud returns."""
     if isinstance(result, (int, np.integer)):
@@ -1062,6 +1122,8 @@ def replay(
         options = ReplayOptions(**kwargs)
     elif kwargs:
         options = dataclasses.replace(options, **kwargs)
+    if options.stamps not in ("auto", "header", "log"):
+        raise ConfigError(f"unknown stamps choice {options.stamps!r}; choose auto, header or log")
     if options.storage not in ("mcap", "sqlite3"):
         raise ConfigError(f"unknown storage {options.storage!r}; choose mcap or sqlite3")
     if options.fuse_rate is not None and (options.fuse_rate < 0 or math.isnan(options.fuse_rate)):

@@ -148,6 +148,14 @@ class ConsoleProgress(Progress):
     help="How far [s] a cloud may lie outside the poses and still use the nearest one.",
 )
 @click.option(
+    "--stamps",
+    type=click.Choice(["auto", "header", "log"]),
+    default="auto",
+    show_default=True,
+    help="Pair clouds and poses by header stamp or log (receive) time; auto: header stamps "
+    "unless clouds and poses come from different clocks.",
+)
+@click.option(
     "--msg-path",
     multiple=True,
     type=click.Path(exists=True, path_type=Path),
@@ -174,6 +182,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
     map_frame: str | None,
     base_frame: str | None,
     pose_tolerance: float,
+    stamps: str,
     msg_path: tuple[Path, ...],
     quiet: bool,
 ) -> None:
@@ -205,6 +214,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
         map_frame=map_frame,
         base_frame=base_frame,
         pose_tolerance=pose_tolerance,
+        stamps=stamps,
         msg_paths=msg_path,
     )
     err = click.get_text_stream("stderr")
