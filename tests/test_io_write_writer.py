@@ -212,3 +212,24 @@ def test_write_grid_map(tmp_path: Path, name: str) -> None:
     got = _read_back(tmp_path / name, 1 if name.endswith(".bag") else 2)
     assert got["stamps"] == {"/elevation_map": [77, 99]}
     assert [x.layers for x in got["maps"]] == [["elevation"], ["elevation", "extra"]]
+
+
+def test_mcap_reads_with_the_mcap_package(tmp_path: Path) -> None:
+    """An independent reader (what Foxglove uses): ros2msg schemas, cdr channels, QoS metadata."""
+    from mcap.reader import make_reader
+
+    _write(tmp_path / "f.mcap")
+    with (tmp_path / "f.mcap").open("rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        schemas = {s.name: s.encoding for s in summary.schemas.values()}
+        channels = {c.topic: c for c in summary.channels.values()}
+        stamps = [m.log_time for _, _, m in reader.iter_messages(topics=["/elevation_map"])]
+    assert schemas == {GRID_MAP_MSGTYPE: "ros2msg", "nav_msgs/msg/OccupancyGrid": "ros2msg"}
+    assert {t: c.message_encoding for t, c in channels.items()} == {
+        "/elevation_map": "cdr",
+        "/occupancy": "cdr",
+    }
+    assert "transient_local" in channels["/elevation_map"].metadata["offered_qos_profiles"]
+    assert summary.statistics.message_count == 4
+    assert stamps == STAMPS
