@@ -217,7 +217,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
         stamps=stamps,
         msg_paths=msg_path,
     )
-    err = click.get_text_stream("stderr")
+    err = sys.stderr
     progress = None if quiet else ConsoleProgress(err, sys.stderr.isatty())
     summary = replay(options, progress)
     if progress is None:

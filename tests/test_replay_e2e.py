@@ -1,0 +1,235 @@
+"""End to end: `gridmap replay` on every sample log; outputs read back with independent readers.
+
+Bags are decoded with rosbags and the grid_map message layout is undone here by hand (column-
+major data, circular buffer start index, cell centre formula of design.md §2); the .rrd is read
+with rerun's own reader; PNGs with Pillow.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+from rosbags.highlevel import AnyReader
+
+from gridmap_cli.main import cli
+
+SAMPLE_LOGS = Path(__file__).resolve().parent.parent / "sample_logs"
+SAMPLES = {
+    "ros1_bag": "sample_walk.bag",
+    "ros2_mcap": "sample_walk_mcap",
+    "ros2_sqlite3": "sample_walk_sqlite3",
+}
+RAW_LAYERS = [
+    "elevation",
+    "variance",
+    "horizontal_variance_x",
+    "horizontal_variance_y",
+    "horizontal_variance_xy",
+    "color",
+    "time",
+    "lowest_scan_point",
+    "sensor_x_at_lowest_scan",
+    "sensor_y_at_lowest_scan",
+    "sensor_z_at_lowest_scan",
+]
+
+
+def decode_grid_map(msg) -> dict:
+    """Geometry and unwrapped layers of a grid_map_msgs/GridMap, decoded independently."""
+    info = msg.info
+    header = msg.header if hasattr(msg, "header") else info.header
+    resolution = float(info.resolution)
+    length = np.array([info.length_x, info.length_y])
+    size = np.rint(length / resolution).astype(int)
+    position = np.array([info.pose.position.x, info.pose.position.y])
+    start = np.array([msg.outer_start_index, msg.inner_start_index])
+    layers = {}
+    for name, array in zip(msg.layers, msg.data, strict=True):
+        labels = [d.label for d in array.layout.dim]
+        assert labels == ["column_index", "row_index"]
+        cols, rows = (int(d.size) for d in array.layout.dim)
+        assert (rows, cols) == tuple(size)
+        buffer = np.asarray(array.data, dtype=np.float32).reshape(cols, rows).T  # column-major
+        layers[name] = np.roll(buffer, (-start[0], -start[1]), axis=(0, 1))
+    i = np.arange(size[0])[:, None]
+    j = np.arange(size[1])[None, :]
+    cx = position[0] + 0.5 * length[0] - 0.5 * resolution - resolution * i
+    cy = position[1] + 0.5 * length[1] - 0.5 * resolution - resolution * j
+    return {
+        "frame": header.frame_id,
+        "stamp": int(header.stamp.sec) * 10**9 + int(header.stamp.nanosec),
+        "resolution": resolution,
+        "size": size,
+        "position": position,
+        "start": start,
+        "layers": layers,
+        "x": np.broadcast_to(cx, tuple(size)),
+        "y": np.broadcast_to(cy, tuple(size)),
+        "basic": list(msg.basic_layers),
+    }
+
+
+def read_topic(path: Path, topic: str) -> list[tuple[int, object]]:
+    """(log time, decoded message) of every message on ``topic``."""
+    with AnyReader([path]) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        return [
+            (t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages(connections)
+        ]
+
+
+def cloud_stamps(path: Path) -> list[int]:
+    msgs = read_topic(path, "/camera/depth/points")
+    return [int(m.header.stamp.sec) * 10**9 + int(m.header.stamp.nanosec) for _, m in msgs]
+
+
+@pytest.fixture(scope="module", params=sorted(SAMPLES))
+def replayed(request, tmp_path_factory):
+    """Replay one sample log once with every output; yields the paths and the CLI result."""
+    log = SAMPLE_LOGS / SAMPLES[request.param]
+    out = tmp_path_factory.mktemp(request.param)
+    out_bag = out / ("maps.bag" if request.param == "ros1_bag" else "maps_ros2")
+    args = [
+        "replay",
+        str(log),
+        "--config",
+        str(SAMPLE_LOGS / "mapping.yaml"),
+        "--rrd",
+        str(out / "replay.rrd"),
+        "--bag",
+        str(out_bag),
+        "--png",
+        str(out / "png"),
+        "--fuse-rate",
+        "0.5",
+    ]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    return {
+        "log": log,
+        "rrd": out / "replay.rrd",
+        "bag": out_bag,
+        "png": out / "png",
+        "output": result.output,
+        "kind": request.param,
+    }
+
+
+def test_summary_reports_frames_points_and_outputs(replayed):
+    out = replayed["output"]
+    assert "frames: 41 used, 0 skipped of 41 clouds" in out
+    assert "time per stage:" in out
+    assert str(replayed["rrd"]) in out
+
+
+def test_bag_holds_raw_map_per_update_and_fused_maps(replayed):
+    log_stamps = cloud_stamps(replayed["log"])
+    raw = read_topic(replayed["bag"], "/elevation_map_raw")
+    fused = read_topic(replayed["bag"], "/elevation_map")
+    # One raw map per cloud, stamped (log time and header) with the cloud's stamp.
+    assert [t for t, _ in raw] == log_stamps
+    decoded = [decode_grid_map(m) for _, m in raw[-3:]]
+    for (_, msg), d in zip(raw[-3:], decoded, strict=True):
+        assert list(msg.layers) == RAW_LAYERS
+        assert d["frame"] == "odom"
+        assert d["resolution"] == pytest.approx(0.03)
+        assert tuple(d["size"]) == (267, 133)  # 8 m x 4 m at 3 cm, rounded as grid_map does
+    assert decoded[-1]["stamp"] == log_stamps[-1]
+    # Fused at 0.5 Hz over 10 s, plus the final fusion.
+    assert 5 <= len(fused) <= 7
+    final = decode_grid_map(fused[-1][1])
+    assert {"elevation", "upper_bound", "lower_bound"} <= set(final["layers"])
+    assert final["stamp"] == log_stamps[-1]
+    # The robot-centric map moved with the robot: the start index is no longer (0, 0).
+    assert tuple(decoded[-1]["start"]) != (0, 0)
+    elevation = final["layers"]["elevation"]
+    lower, upper = final["layers"]["lower_bound"], final["layers"]["upper_bound"]
+    ok = np.isfinite(elevation) & np.isfinite(lower) & np.isfinite(upper)
+    assert ok.sum() > 3000
+    assert np.all(lower[ok] <= elevation[ok] + 1e-4)
+    assert np.all(elevation[ok] <= upper[ok] + 1e-4)
+
+
+def test_fused_map_matches_ground_truth(replayed):
+    """Accuracy: fused elevation against the log's own /ground_truth over observed cells."""
+    ((_, truth_msg),) = read_topic(replayed["log"], "/ground_truth")
+    truth = decode_grid_map(truth_msg)
+    final = decode_grid_map(read_topic(replayed["bag"], "/elevation_map")[-1][1])
+    elevation = final["layers"]["elevation"]
+    observed = np.isfinite(elevation)
+    # Nearest ground-truth cell of each observed cell centre (truth is unmoved: start (0, 0)).
+    r = truth["resolution"]
+    top_x = truth["position"][0] + 0.5 * truth["size"][0] * r
+    top_y = truth["position"][1] + 0.5 * truth["size"][1] * r
+    ti = np.floor((top_x - final["x"][observed]) / r).astype(int)
+    tj = np.floor((top_y - final["y"][observed]) / r).astype(int)
+    inside = (ti >= 0) & (ti < truth["size"][0]) & (tj >= 0) & (tj < truth["size"][1])
+    assert inside.mean() > 0.99
+    error = elevation[observed][inside] - truth["layers"]["elevation"][ti[inside], tj[inside]]
+    rmse = float(np.sqrt(np.mean(error**2)))
+    median = float(np.median(np.abs(error)))
+    print(
+        f"{replayed['kind']}: RMSE {rmse:.4f} m, median |error| {median:.4f} m "
+        f"over {error.size} observed cells"
+    )
+    # Step edges, the gap's walls and the estimator's drift make up the tail of the errors;
+    # the bulk of the cells must be within a few millimetres to centimetres.
+    assert median < 0.015
+    assert rmse < 0.05
+
+
+def test_rrd_holds_maps_clouds_poses_and_stats(replayed):
+    from gridmap.viz import RecordingContents
+
+    rec = RecordingContents(replayed["rrd"])
+    entities = set(rec.entities)
+    for entity in (
+        "/world/elevation_map/mesh",
+        "/world/elevation_map/layers/elevation",
+        "/world/elevation_map_raw/mesh",
+        "/world/robot",
+        "/world/robot/sensor",
+        "/world/robot/sensor/cloud",
+        "/world/trajectory",
+        "/stats/points_in",
+    ):
+        assert entity in entities, entity
+    assert rec.blueprint_count >= 1
+    # The clouds are on the log's own timeline at the clouds' stamps.
+    stamps = rec.times("/world/robot/sensor/cloud", "Points3D:positions", "log_time")
+    assert stamps == cloud_stamps(replayed["log"])
+    # The logged elevation equals the final fused map in the bag, cell by cell.
+    final = decode_grid_map(read_topic(replayed["bag"], "/elevation_map")[-1][1])
+    vertices = rec.array("/world/elevation_map/mesh", "Mesh3D:vertex_positions")
+    r = final["resolution"]
+    top = final["position"] + 0.5 * final["size"] * r
+    i = np.floor((top[0] - vertices[:, 0]) / r).astype(int)
+    j = np.floor((top[1] - vertices[:, 1]) / r).astype(int)
+    elevation = final["layers"]["elevation"]
+    assert len(vertices) == int(np.isfinite(elevation).sum())
+    np.testing.assert_allclose(vertices[:, 2], elevation[i, j], atol=1e-6)
+
+
+def test_png_layers_decode_to_the_fused_map(replayed):
+    final = decode_grid_map(read_topic(replayed["bag"], "/elevation_map")[-1][1])
+    elevation = final["layers"]["elevation"]
+    grey = Image.open(replayed["png"] / "elevation_grey16.png")
+    color = Image.open(replayed["png"] / "elevation.png")
+    assert color.mode == "RGBA"
+    assert grey.size == color.size == (final["size"][1], final["size"][0])  # width = y cells
+    lo = float(grey.text["gridmap:min"]) if "gridmap:min" in grey.text else None
+    hi = float(grey.text["gridmap:max"]) if "gridmap:max" in grey.text else None
+    if lo is None:  # the key prefix is the writer's business; find the recorded range
+        lo = float(next(v for k, v in grey.text.items() if k.endswith("min")))
+        hi = float(next(v for k, v in grey.text.items() if k.endswith("max")))
+    values = np.asarray(grey, dtype=np.float64)
+    finite = np.isfinite(elevation)
+    assert np.all(values[~finite] == 0)  # 0 is reserved for empty cells
+    decoded = lo + (values[finite] - 1) / (65535 - 1) * (hi - lo)
+    np.testing.assert_allclose(decoded, elevation[finite], atol=(hi - lo) / 65534)
+    alpha = np.asarray(color)[..., 3]
+    np.testing.assert_array_equal(alpha > 0, finite)
