@@ -22,7 +22,11 @@ def valid_point_mask(points: np.ndarray) -> np.ndarray:
 def depth_cutoff_mask(points: np.ndarray, min_depth: float, max_depth: float) -> np.ndarray:
     """Keep min_depth ≤ z ≤ max_depth on the sensor-frame z (PCL PassThrough, inclusive)."""
     z = np.asarray(points)[:, 2]
-    return (z >= min_depth) & (z <= max_depth)
+    # PCL's PassThrough takes float limits: DBL_MIN → 0, DBL_MAX → inf
+    with np.errstate(over="ignore", under="ignore"):
+        lo = np.float32(min_depth) if z.dtype == np.float32 else min_depth
+        hi = np.float32(max_depth) if z.dtype == np.float32 else max_depth
+    return (z >= lo) & (z <= hi)
 
 
 def height_limit_mask(
