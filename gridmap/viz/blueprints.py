@@ -46,26 +46,32 @@ def layer_views(map_path: str, layers: Sequence[str]) -> list[rrb.Spatial2DView]
 def replay_blueprint(
     map_paths: Sequence[str] = ("world/elevation_map", "world/elevation_map_raw"),
     layers: Sequence[str] = ("elevation", "variance", "upper_bound", "lower_bound"),
-    stats_path: str = "stats",
+    stats_path: str | None = "stats",
     timeline: str = "log_time",
     eye: tuple[Sequence[float], Sequence[float]] | None = None,
 ) -> rrb.Blueprint:
     """Layout for `gridmap replay`: big 3-D view of map, cloud and robot; layer images of the
-    first map in tabs; the per-frame timings and counts as a time series; panels collapsed.
+    first map in tabs; the per-frame timings and counts (under ``stats_path``, None: no plot)
+    as a time series; panels collapsed; the time panel on ``timeline``.
     """
     tabs = layer_views(map_paths[0], layers) if map_paths else []
     right: list[rrb.Container | rrb.View] = []
     if tabs:
         right.append(rrb.Tabs(*tabs, name="layers"))
-    right.append(rrb.TimeSeriesView(origin=stats_path, name="timings and counts"))
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            map_3d_view(
-                "world", "map, cloud and robot", eye, [f"{path}/layers" for path in map_paths]
-            ),
-            rrb.Vertical(*right, row_shares=[3, 2] if tabs else None),
+    if stats_path is not None:
+        right.append(rrb.TimeSeriesView(origin=stats_path, name="timings and counts"))
+    view_3d = map_3d_view(
+        "world", "map, cloud and robot", eye, [f"{path}/layers" for path in map_paths]
+    )
+    layout: rrb.Container | rrb.View = view_3d
+    if right:
+        layout = rrb.Horizontal(
+            view_3d,
+            rrb.Vertical(*right, row_shares=[3, 2] if len(right) == 2 else None),
             column_shares=[3, 2],
-        ),
+        )
+    return rrb.Blueprint(
+        layout,
         rrb.TimePanel(timeline=timeline, state="collapsed", play_state="following"),
         collapse_panels=True,
     )

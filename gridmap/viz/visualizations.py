@@ -422,13 +422,12 @@ def _parse(data: Any) -> VisualizationConfig:
     if not isinstance(data, Mapping):
         raise ConfigError("expected a mapping with 'grid_map_visualizations'")
     if "grid_map_visualizations" not in data:
-        nodes = [
-            v["ros__parameters"]
-            for v in data.values()
-            if isinstance(v, Mapping) and isinstance(v.get("ros__parameters"), Mapping)
-        ]
+        # A node's section: ROS 2 `<node>: ros__parameters: ...` or ROS 1 `<node>: ...`.
+        sections = [v.get("ros__parameters", v) for v in data.values() if isinstance(v, Mapping)]
+        sections = [v for v in sections if isinstance(v, Mapping)]
+        nodes = [v for v in sections if "grid_map_visualizations" in v]
         if not nodes:
-            raise ConfigError("no 'grid_map_visualizations' list (nor a ROS 2 ros__parameters)")
+            raise ConfigError("no 'grid_map_visualizations' list (at the top or in a node section)")
         data = nodes[0]
     entries = data.get("grid_map_visualizations")
     if not isinstance(entries, Sequence) or isinstance(entries, str):

@@ -1,0 +1,94 @@
+"""``gridmap demo [NAME]``: run one of grid_map's demos and record it for the Rerun viewer."""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+from typing import Any
+
+import click
+
+from gridmap.demos import DEMOS, demo_module
+
+# CLI option name -> keyword of the demos' run() functions that take it
+_DEMO_OPTIONS = {
+    "duration": "duration",
+    "rate": "rate",
+    "steps": "steps",
+    "seed": "seed",
+    "image": "image",
+    "resolution": "resolution",
+    "min_height": "min_height",
+    "max_height": "max_height",
+    "iterators": "iterators",
+    "cells_per_frame": "cells_per_frame",
+    "methods": "methods",
+}
+
+
+def _demo_list() -> str:
+    width = max(len(name) for name in DEMOS)
+    return "\n".join(f"  {name:<{width}}  {text}" for name, text in DEMOS.items())
+
+
+@click.command(
+    epilog="Demos:\n\n\b\n" + _demo_list() + "\n\nExample: gridmap demo simple --rrd simple.rrd"
+)
+@click.argument("name", required=False)
+@click.option(
+    "--rrd",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Recording to write (default: NAME.rrd in the current folder).",
+)
+@click.option("--overwrite", is_flag=True, help="Replace an existing recording.")
+@click.option("--duration", type=float, default=None, help="simple, move: simulated seconds.")
+@click.option(
+    "--rate", type=float, default=None, help="simple, tutorial, move: updates per second."
+)
+@click.option("--steps", type=int, default=None, help="tutorial: number of steps.")
+@click.option("--seed", type=int, default=None, help="tutorial: random seed.")
+@click.option(
+    "--image",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="image: the image file (default: grid_map's terrain.png).",
+)
+@click.option("--resolution", type=float, default=None, help="image: metres per pixel.")
+@click.option("--min-height", type=float, default=None, help="image: height of black.")
+@click.option("--max-height", type=float, default=None, help="image: height of white.")
+@click.option(
+    "--iterator", "iterators", multiple=True, help="iterators: run only this iterator (repeatable)."
+)
+@click.option("--cells-per-frame", type=int, default=None, help="iterators: cells per frame.")
+@click.option(
+    "--method",
+    "methods",
+    multiple=True,
+    type=click.Choice(["move", "set_position"]),
+    help="move: which method(s) to show (repeatable; default both).",
+)
+def demo(name: str | None, rrd: Path | None, overwrite: bool, **options: Any) -> None:
+    """Run grid_map demo NAME and write a Rerun recording; with no NAME, list the demos."""
+    if name is None:
+        click.echo("Demos (gridmap demo NAME --rrd out.rrd):")
+        click.echo(_demo_list())
+        return
+    module = demo_module(name)
+    accepted = set(inspect.signature(module.run).parameters)
+    given = {key: value for key, value in options.items() if value not in (None, ())}
+    wrong = sorted(key for key in given if _DEMO_OPTIONS[key] not in accepted)
+    if wrong:
+        flags = ", ".join(
+            "--" + key.replace("_", "-").rstrip("s")
+            if key in ("iterators", "methods")
+            else "--" + key.replace("_", "-")
+            for key in wrong
+        )
+        raise click.UsageError(f"demo {name!r} does not take {flags}")
+    kwargs = {_DEMO_OPTIONS[key]: value for key, value in given.items()}
+    rrd = rrd if rrd is not None else Path(f"{name}.rrd")
+    result = module.run(rrd=rrd, overwrite=overwrite, **kwargs)
+    for line in result.lines:
+        click.echo(line)
+    click.echo(f"recording written to {result.rrd} (open it with: rerun {result.rrd})")
