@@ -266,3 +266,97 @@ def test_compressed_rosbag2_folders(tmp_path: Path, mode: str, storage: str) -> 
     with open_log(path) as log:
         assert [r.msg.data for r in log.messages()] == [f"m{i}" for i in range(5)]
         assert log.files[0].compression == f"zstd ({mode.lower()})"
+
+
+def _write_mcap(path: Path, version: int, profile: str, with_summary: bool = True) -> np.ndarray:
+    """An MCAP written with the plain mcap writer (not rosbags): 3 PointCloud2 messages."""
+    from mcap.writer import IndexType, Writer
+
+    from gridmap.io.pointcloud2 import array_to_pointcloud2
+
+    store = get_typestore(version)
+    msgtype = "sensor_msgs/msg/PointCloud2"
+    xyz = np.arange(12, dtype=np.float32).reshape(4, 3) + 1
+    with path.open("wb") as stream:
+        options = (
+            {}
+            if with_summary
+            else {
+                "index_types": IndexType.NONE,
+                "repeat_channels": False,
+                "repeat_schemas": False,
+                "use_statistics": False,
+                "use_summary_offsets": False,
+                "use_chunking": False,
+            }
+        )
+        writer = Writer(stream, **options)
+        writer.start(profile=profile)
+        if version == 1:
+            schema = writer.register_schema(
+                "sensor_msgs/PointCloud2", "ros1msg", store.generate_msgdef(msgtype)[0].encode()
+            )
+            channel = writer.register_channel("/cloud", "ros1", schema, {"latching": "1"})
+        else:
+            definition = store.generate_msgdef(msgtype, ros_version=2)[0]
+            schema = writer.register_schema(msgtype, "ros2msg", definition.encode())
+            channel = writer.register_channel("/cloud", "cdr", schema)
+        for i in range(3):
+            msg = array_to_pointcloud2(store, xyz * (i + 1), frame_id="f", stamp=i * 10)
+            raw = (store.serialize_ros1 if version == 1 else store.serialize_cdr)(msg, msgtype)
+            writer.add_message(channel, log_time=100 + i, data=bytes(raw), publish_time=100 + i)
+        writer.finish()
+    return xyz
+
+
+@pytest.mark.parametrize(
+    ("version", "profile", "summary"),
+    [(1, "ros1", True), (1, "ros1", False), (2, "", True), (2, "", False)],
+)
+def test_mcap_written_by_other_tools(
+    tmp_path: Path, version: int, profile: str, summary: bool
+) -> None:
+    from gridmap.io.pointcloud2 import pointcloud2_to_array
+
+    path = tmp_path / "cloud.mcap"
+    xyz = _write_mcap(path, version, profile, summary)
+    with open_log(path) as log:
+        assert log.ros_version == version
+        assert log.topics["/cloud"].count == 3
+        assert log.topics["/cloud"].latched == (version == 1)
+        records = list(log.messages())
+        assert [r.log_time for r in records] == [100, 101, 102]
+        assert [r.stamp for r in records] == [0, 10, 20]
+        for i, record in enumerate(records):
+            np.testing.assert_array_equal(pointcloud2_to_array(record.msg).xyz, xyz * (i + 1))
+        assert (log.start_time, log.end_time) == (100, 102)
+
+
+def test_sqlite3_bag_without_definitions_uses_builtin_and_msg_paths(tmp_path: Path) -> None:
+    """Old (pre-Iron) sqlite3 bags store no definitions: known types decode from the built-in
+    store, unknown ones are reported until --msg-path supplies them."""
+    import sqlite3
+
+    defs = tmp_path / "defs" / "my_msgs" / "msg"
+    defs.mkdir(parents=True)
+    (defs / "Level.msg").write_text("float64 value\nstring unit\n")
+    store = get_typestore(2, [defs])
+    path = tmp_path / "old"
+    with Ros2Writer(path, version=8) as writer:
+        a = writer.add_connection("/chatter", "std_msgs/msg/String", typestore=store)
+        b = writer.add_connection("/level", "my_msgs/msg/Level", typestore=store)
+        string = store.types["std_msgs/msg/String"](data="hi")
+        level = store.types["my_msgs/msg/Level"](value=2.5, unit="m")
+        writer.write(a, 1, bytes(store.serialize_cdr(string, "std_msgs/msg/String")))
+        writer.write(b, 2, bytes(store.serialize_cdr(level, "my_msgs/msg/Level")))
+    database = next(path.glob("*.db3"))
+    with sqlite3.connect(database) as connection:
+        connection.execute("DELETE FROM message_definitions")
+    with open_log(path) as log:
+        assert list(log.unreadable) == ["/level"]
+        assert "--msg-path" in log.unreadable["/level"]
+        assert [r.msg.data for r in log.messages()] == ["hi"]
+    with open_log(path, msg_paths=[tmp_path / "defs"]) as log:
+        assert log.unreadable == {}
+        record = log.first_message("/level")
+        assert (record.msg.value, record.msg.unit) == (2.5, "m")
