@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gridmap.errors import MessageConversionError
 from gridmap.io.pointcloud2 import (
@@ -217,3 +219,52 @@ def test_ouster_organized_clouds_drop_zero_points(shared_data: Path) -> None:
         np.testing.assert_array_equal(cloud.index, np.flatnonzero(nonzero))
         assert not (cloud.xyz == 0).all(axis=1).any()
         assert cloud.fields["ring"].dtype == np.uint8
+
+
+FIELD_TYPES = ["i1", "u1", "i2", "u2", "i4", "u4", "f4", "f8"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    count=st.integers(0, 40),
+    rows=st.sampled_from([1, 2, 4]),
+    coord=st.sampled_from([np.float32, np.float64]),
+    big_endian=st.booleans(),
+    extra=st.lists(st.sampled_from(FIELD_TYPES), max_size=4),
+    padding=st.integers(0, 9),
+    seed=st.integers(0, 2**16),
+)
+def test_round_trip_property(*, count, rows, coord, big_endian, extra, padding, seed) -> None:
+    """Any mix of field types, byte order and padding decodes to what was encoded, and agrees
+    with the per-point struct reference."""
+    store = get_typestore(2)
+    rng = np.random.default_rng(seed)
+    count -= count % rows
+    xyz = rng.normal(size=(count, 3)) * 100
+    fields = {}
+    for i, kind in enumerate(extra):
+        info = np.iinfo(kind) if kind[0] in "iu" else None
+        values = (
+            rng.integers(info.min, info.max, count, endpoint=True)
+            if info
+            else rng.normal(size=count)
+        )
+        fields[f"f{i}"] = values.astype(kind)
+    packed = 3 * np.dtype(coord).itemsize + sum(np.dtype(k).itemsize for k in extra)
+    msg = array_to_pointcloud2(
+        store,
+        xyz.reshape(rows, -1, 3) if count else xyz,
+        fields=fields,
+        dtype=coord,
+        big_endian=big_endian,
+        point_step=packed + padding,
+    )
+    cloud = pointcloud2_to_array(msg, dtype=None, remove_zeros=False)
+    np.testing.assert_array_equal(cloud.xyz, xyz.astype(coord))
+    assert cloud.xyz.dtype == np.dtype(coord)
+    for name, values in fields.items():
+        np.testing.assert_array_equal(cloud.fields[name], values)
+        assert cloud.fields[name].dtype == values.dtype
+    if count:
+        ref = reference_points(msg)
+        np.testing.assert_array_equal(cloud.xyz[:, 2], np.asarray(ref["z"], dtype=coord))
