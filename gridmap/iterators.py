@@ -108,6 +108,10 @@ class _Geometry:
         self.length = np.asarray(grid_map.length, dtype=np.float64)
         # Centre of unwrapped cell (0, 0); cell u is at first_cell − r·u (grid_map's order).
         self.first_cell = self.position + (0.5 * self.length - 0.5 * self.resolution)
+        # Plain-float copies for the scalar corner computations.
+        self._length_xy = (float(self.length[0]), float(self.length[1]))
+        self._position_xy = (float(self.position[0]), float(self.position[1]))
+        self._size_xy = (int(size[0]), int(size[1]))
 
     def row_x(self, first: int, count: int) -> NDArray[np.float64]:
         """x of the cell centres of unwrapped rows first … first + count − 1."""
@@ -132,19 +136,26 @@ class _Geometry:
         v = -(((position - 0.5 * self.length) - self.position) / self.resolution)
         return np.trunc(v).astype(np.intp)
 
-    def bounded_unwrapped_index(self, position: NDArray[np.float64]) -> NDArray[np.intp]:
+    def bounded_unwrapped_index(self, position: NDArray[np.float64]) -> tuple[int, int]:
         """Unwrapped index of a position first moved into the map (boundPositionToRange)."""
-        bounded = _geometry.bound_position_to_range(position, self.length, self.position)
-        index = self.raw_unwrapped_index(np.asarray(bounded, dtype=np.float64))
-        return np.clip(index, 0, self.size - 1)
+        bx, by = _geometry.bound_position_to_range(
+            (float(position[0]), float(position[1])), self._length_xy, self._position_xy
+        )
+        index = []
+        for p, length, centre, n in zip(
+            (float(bx), float(by)), self._length_xy, self._position_xy, self._size_xy, strict=True
+        ):
+            i = math.trunc(-(((p - 0.5 * length) - centre) / self.resolution))
+            index.append(min(max(i, 0), n - 1))
+        return index[0], index[1]
 
     def corner_submap(
         self, max_corner: NDArray[np.float64], min_corner: NDArray[np.float64]
     ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """Unwrapped start index and size of the submap between two corner positions."""
-        start = self.bounded_unwrapped_index(max_corner)
-        end = self.bounded_unwrapped_index(min_corner)
-        return start, end - start + 1
+        s0, s1 = self.bounded_unwrapped_index(max_corner)
+        e0, e1 = self.bounded_unwrapped_index(min_corner)
+        return np.array((s0, s1), dtype=np.intp), np.array((e0 - s0 + 1, e1 - s1 + 1), np.intp)
 
     def inside_map(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
         """checkIfPositionWithinMap for (N, 2) points: −((p − P) − L/2) ∈ [0, L)."""
@@ -174,6 +185,21 @@ def _wrapped_slices(first: int, count: int, size: int) -> list[tuple[slice, slic
     if count > head:
         pieces.append((slice(0, count - head), slice(head, count)))
     return pieces
+
+
+def _interval_offsets(
+    first: NDArray[np.intp], stop: NDArray[np.intp], n_cols: int
+) -> tuple[NDArray[np.unsignedinteger], NDArray[np.unsignedinteger]]:
+    """Column offsets from each row's first inside column and the run widths, unsigned.
+
+    ``offset < width`` is then the block mask: columns left of the run wrap around to large
+    unsigned values. Small integer types keep this to one cheap pass over the block.
+    """
+    signed, unsigned = (np.int16, np.uint16) if n_cols < 2**15 else (np.int64, np.uint64)
+    cols = np.arange(n_cols, dtype=signed)
+    offset = (cols[None, :] - first.astype(signed)[:, None]).view(unsigned)
+    width = np.maximum(stop - first, 0).astype(unsigned)[:, None]
+    return offset, width
 
 
 def _readonly(array: NDArray[Any]) -> NDArray[Any]:
@@ -243,14 +269,8 @@ class _SubmapRegion(_CellIterator):
     def _full_block(self) -> NDArray[np.bool_]:
         intervals = self._row_intervals()
         if intervals is not None:
-            first, stop = intervals
-            nj = int(self._size[1])
-            dtype = np.int16 if nj < 2**15 else np.int64
-            udtype = np.uint16 if nj < 2**15 else np.uint64
-            cols = np.arange(nj, dtype=dtype)
-            width = np.maximum(stop - first, 0).astype(udtype)
-            offset = (cols[None, :] - first.astype(dtype)[:, None]).view(udtype)
-            return offset < width[:, None]
+            offset, width = _interval_offsets(*intervals, int(self._size[1]))
+            return offset < width
         block = self._block()
         if block is None:
             block = np.ones(tuple(int(v) for v in self._size), dtype=bool)
@@ -284,7 +304,18 @@ class _SubmapRegion(_CellIterator):
         """Bool array of shape ``size`` (buffer order), True on the region's cells."""
         if np.any(self._size <= 0):
             return np.zeros(tuple(int(v) for v in self._geometry.size), dtype=bool)
-        return _scatter_block(self._geometry, self._full_block(), self._start)
+        intervals = self._row_intervals()
+        if intervals is None:
+            return _scatter_block(self._geometry, self._full_block(), self._start)
+        # Compare straight into the (up to four) buffer pieces of the mask: no block copy.
+        g = self._geometry
+        offset, width = _interval_offsets(*intervals, int(self._size[1]))
+        mask = np.zeros(tuple(int(v) for v in g.size), dtype=bool)
+        b0, b1 = (int(v) for v in (self._start + g.start) % g.size)
+        for dst_rows, src_rows in _wrapped_slices(b0, offset.shape[0], int(g.size[0])):
+            for dst_cols, src_cols in _wrapped_slices(b1, offset.shape[1], int(g.size[1])):
+                np.less(offset[src_rows, src_cols], width[src_rows], out=mask[dst_rows, dst_cols])
+        return mask
 
 
 # --------------------------------------------------------------------------------------------
@@ -388,14 +419,11 @@ def _count_within(
 ) -> NDArray[np.intp]:
     """Per row: how many leading values v of ``ascending`` satisfy fl(offset + v) ≤ limit."""
     count = np.searchsorted(ascending, approximate, side="right")
-    size = ascending.shape[0]
-    if size == 0:
-        return count
+    # Padding makes padded[count] the last value counted and padded[count + 1] the next one.
+    padded = np.concatenate(([-np.inf], ascending, [np.inf]))
     while True:  # the estimate is off by at most a cell or so; step until exact
-        below = np.clip(count - 1, 0, size - 1)
-        drop = (count > 0) & (offset + ascending[below] > limit)
-        above = np.clip(count, 0, size - 1)
-        grow = (count < size) & (offset + ascending[above] <= limit) & ~drop
+        drop = offset + padded[count] > limit
+        grow = offset + padded[count + 1] <= limit  # exclusive with drop (sorted values)
         if not (drop.any() or grow.any()):
             return count
         count = count - drop + grow
@@ -659,22 +687,33 @@ class SpiralIterator(_CellIterator):
     def _compute_indices(self) -> NDArray[np.intp]:
         g = self._geometry
         centre = self._center_index
-        parts = [centre[None, :]]
-        radius_square = self.radius * self.radius
-        for distance in range(1, self.n_rings + 1):
-            ring = centre + _ring_offsets(distance)
-            keep = np.all((ring >= 0) & (ring < g.size), axis=1)
-            ring = ring[keep]
-            if distance >= self.n_rings - 1 and ring.shape[0]:
-                dx = g.first_cell[0] - g.resolution * ring[:, 0] - self.center[0]
-                dy = g.first_cell[1] - g.resolution * ring[:, 1] - self.center[1]
-                ring = ring[dx * dx + dy * dy <= radius_square]
-            parts.append(ring[::-1])
-        unwrapped = np.concatenate(parts)
-        keep = np.all((unwrapped[:1] >= 0) & (unwrapped[:1] < g.size), axis=1)
-        if not keep[0]:
-            unwrapped = unwrapped[1:]
+        offsets, ring = _spiral_table(self.n_rings)
+        # Column by column: (N, 2) reductions along the short axis are slow in numpy.
+        ui = np.empty(offsets.shape[0] + 1, dtype=np.intp)
+        uj = np.empty_like(ui)
+        ui[0], uj[0] = centre
+        np.add(offsets[:, 0], centre[0], out=ui[1:])
+        np.add(offsets[:, 1], centre[1], out=uj[1:])
+        n0, n1 = (int(v) for v in g.size)
+        keep = (ui >= 0) & (ui < n0) & (uj >= 0) & (uj < n1)
+        # Only the two outermost rings are tested against the radius, as in grid_map.
+        first_outer = 1 + int(np.searchsorted(ring, self.n_rings - 1, side="left"))
+        if first_outer < ui.shape[0]:
+            dx = g.first_cell[0] - g.resolution * ui[first_outer:] - self.center[0]
+            dy = g.first_cell[1] - g.resolution * uj[first_outer:] - self.center[1]
+            keep[first_outer:] &= dx * dx + dy * dy <= self.radius * self.radius
+        unwrapped = np.column_stack([ui[keep], uj[keep]])
         return g.to_buffer(unwrapped)
+
+
+@functools.lru_cache(maxsize=32)
+def _spiral_table(n_rings: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Offsets of rings 1 … n_rings in yield order (each ring reversed) and their ring number."""
+    if n_rings < 1:
+        return np.empty((0, 2), dtype=np.intp), np.empty(0, dtype=np.intp)
+    rings = [_ring_offsets(d)[::-1] for d in range(1, n_rings + 1)]
+    numbers = np.repeat(np.arange(1, n_rings + 1), [r.shape[0] for r in rings])
+    return _readonly(np.concatenate(rings)), _readonly(numbers)
 
 
 # --------------------------------------------------------------------------------------------
