@@ -1,9 +1,10 @@
 """Colour maps for grid map layers, as plain numpy (no matplotlib, no rerun).
 
-Every map takes values normalised to [0, 1] and returns RGB in [0, 1]. :func:`apply_colormap`
-normalises a layer by a value range and returns RGBA ``uint8`` with NaN cells transparent, which
-is what the Rerun images and meshes take. :func:`unpack_rgb` reads grid_map's packed colour
-layers (0xRRGGBB stored in the float's bit pattern, PCL's ``rgb``).
+Every map takes values normalised to [0, 1] and returns RGB in [0, 1]; turbo and viridis are
+the lookup tables of :mod:`gridmap.io.images` (OpenCV's), so PNG exports and recordings match.
+:func:`apply_colormap` normalises a layer by a value range and returns RGBA ``uint8`` with NaN
+cells transparent, which is what the Rerun images and meshes take. :func:`unpack_rgb` reads
+grid_map's packed colour layers (0xRRGGBB stored in the float's bit pattern, PCL's ``rgb``).
 """
 
 from __future__ import annotations
@@ -12,31 +13,20 @@ from collections.abc import Callable
 
 import numpy as np
 
-# Polynomial fits of the published colour maps (turbo: Mikhailov 2019; viridis: van der Walt &
-# Smith). Coefficients are lowest order first, one row per channel.
-_TURBO = np.array(
-    [
-        [0.13572138, 4.61539260, -42.66032258, 132.13108234, -152.94239396, 59.28637943],
-        [0.09140261, 2.19418839, 4.84296658, -14.18503333, 4.27729857, 2.82956604],
-        [0.10667330, 12.64194608, -60.58204836, 110.36276771, -89.90310912, 27.34824973],
-    ]
-)
-_VIRIDIS = np.array(
-    [
-        [0.27772733, 0.10509304, -0.33086183, -4.63423050, 6.22826994, 4.77638500, -5.43545586],
-        [0.00540734, 1.40461353, 0.21484756, -5.79910097, 14.17993337, -13.74514538, 4.64585261],
-        [0.33409981, 1.38459016, 0.09509516, -19.33244096, 56.69055260, -65.35303263, 26.31243525],
-    ]
-)
 
+def _lookup(name: str) -> Callable[[np.ndarray], np.ndarray]:
+    """A colour map interpolating the 256-entry table gridmap.io.images uses for PNGs, so
+    recordings and exported images share their colours."""
 
-def _polynomial(coefficients: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     def colormap(t: np.ndarray) -> np.ndarray:
-        t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
-        rgb = np.zeros((*t.shape, 3))
-        for power, row in enumerate(coefficients.T):
-            rgb += row * (t**power)[..., None]
-        return np.clip(rgb, 0.0, 1.0)
+        from gridmap.io.images import colormap_lut
+
+        lut = colormap_lut(name).astype(np.float64) / 255.0
+        position = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0) * 255.0
+        low = np.floor(position).astype(np.intp)
+        high = np.minimum(low + 1, 255)
+        weight = (position - low)[..., None]
+        return lut[low] * (1.0 - weight) + lut[high] * weight
 
     return colormap
 
@@ -67,8 +57,8 @@ def _rainbow(t: np.ndarray) -> np.ndarray:
 
 
 COLORMAPS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
-    "turbo": _polynomial(_TURBO),
-    "viridis": _polynomial(_VIRIDIS),
+    "turbo": _lookup("turbo"),
+    "viridis": _lookup("viridis"),
     "gray": _gray,
     "jet": _jet,
     "rainbow": _rainbow,
