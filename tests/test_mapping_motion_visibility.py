@@ -1,0 +1,157 @@
+"""Motion update (covariance change → cell variances) and the visibility clean-up."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gridmap.mapping import ElevationMapper, MappingConfig
+from gridmap.mapping.motion_update import RobotMotionMapUpdater, reduced_covariance
+
+
+def _pose(x=0.0, y=0.0, z=0.0, yaw=0.0):
+    t = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    t[:2, :2] = [[c, -s], [s, c]]
+    t[:3, 3] = (x, y, z)
+    return t
+
+
+CELLS_X = np.array([[2.0, 0.0, -1.0]])
+CELLS_Y = np.array([[0.0, 3.0, 1.0]])
+CELLS_H = np.array([[0.0, 0.5, np.nan]])
+
+
+def test_first_update_only_initialises_and_same_stamp_is_ignored():
+    up = RobotMotionMapUpdater()
+    assert up.update(_pose(), np.eye(6) * 1e-3, 1, CELLS_X, CELLS_Y, CELLS_H) is None
+    assert up.update(_pose(), np.eye(6) * 2e-3, 1, CELLS_X, CELLS_Y, CELLS_H) is None
+
+
+def test_translation_covariance_growth_is_added():
+    up = RobotMotionMapUpdater()
+    up.update(_pose(), np.zeros((6, 6)), 1, CELLS_X, CELLS_Y, CELLS_H)
+    cov = np.diag([1e-4, 4e-4, 9e-4, 0.0, 0.0, 0.0])
+    var, hvx, hvy, hvxy = up.update(_pose(), cov, 2, CELLS_X, CELLS_Y, CELLS_H)
+    assert np.allclose(var[0, :2], 9e-4)
+    assert np.isnan(var[0, 2])  # empty cell: no increment
+    assert np.allclose(hvx[0, :2], 1e-4)
+    assert np.allclose(hvy[0, :2], 4e-4)
+    assert np.allclose(hvxy[0, :2], 0.0)
+
+
+def test_yaw_growth_grows_with_distance_monte_carlo():
+    """A yaw error δ moves a cell at r from the robot by δ·(−r_y, r_x): its covariance."""
+    up = RobotMotionMapUpdater()
+    up.update(_pose(), np.zeros((6, 6)), 1, CELLS_X, CELLS_Y, CELLS_H)
+    s2 = 0.02**2
+    cov = np.zeros((6, 6))
+    cov[5, 5] = s2
+    _, hvx, hvy, hvxy = up.update(_pose(), cov, 2, CELLS_X, CELLS_Y, CELLS_H)
+    rng = np.random.default_rng(0)
+    delta = rng.normal(0, 0.02, 100_000)
+    for k in range(2):
+        x, y = CELLS_X[0, k], CELLS_Y[0, k]
+        mx = x * np.cos(delta) - y * np.sin(delta)
+        my = x * np.sin(delta) + y * np.cos(delta)
+        c = np.cov(np.stack([mx, my]))
+        assert hvx[0, k] == pytest.approx(c[0, 0], rel=0.03, abs=2e-6)
+        assert hvy[0, k] == pytest.approx(c[1, 1], rel=0.03, abs=2e-6)
+        assert hvxy[0, k] == pytest.approx(c[0, 1], rel=0.03, abs=2e-6)
+    # cell 0 at 2 m along x: σ_y² = (2 m · 0.02)²; cell 1 at 3 m along y: σ_x² = (3 · 0.02)²
+    assert hvy[0, 0] == pytest.approx(4 * s2)
+    assert hvx[0, 1] == pytest.approx(9 * s2)
+
+
+def test_propagated_previous_uncertainty_adds_nothing():
+    """Σ_k = F Σ_{k−1} Fᵀ (no new noise, robot moved with yaw uncertainty): zero increments."""
+    up = RobotMotionMapUpdater()
+    prev = np.diag([1e-4, 2e-4, 3e-4, 0.0, 0.0, 4e-4])
+    up.update(_pose(yaw=0.3), prev, 1, CELLS_X, CELLS_Y, CELLS_H)
+    pose = _pose(x=0.5 * math.cos(0.3), y=0.5 * math.sin(0.3), yaw=0.3)
+    red_prev = reduced_covariance(_pose(yaw=0.3)[:3, :3], prev)
+    f = np.eye(4)
+    rot = pose[:3, :3]
+    v = np.array([0.5, 0.0, 0.0])  # motion in the previous robot frame
+    f[:3, 3] = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 0]]) @ rot @ v
+    red_now = f @ red_prev @ f.T
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = red_now[:3, :3]
+    cov[:3, 5] = cov[5, :3] = red_now[:3, 3]
+    cov[5, 5] = red_now[3, 3]
+    var, hvx, hvy, hvxy = up.update(pose, cov, 2, CELLS_X, CELLS_Y, CELLS_H)
+    assert np.allclose(var[0, :2], 0.0, atol=1e-12)
+    assert np.allclose(hvx[0, :2], 0.0, atol=1e-12)
+    assert np.allclose(hvy[0, :2], 0.0, atol=1e-12)
+
+
+def test_shrinking_covariance_adds_no_negative_variance():
+    up = RobotMotionMapUpdater()
+    up.update(_pose(), np.eye(6) * 1e-2, 1, CELLS_X, CELLS_Y, CELLS_H)
+    var, hvx, hvy, _ = up.update(_pose(), np.eye(6) * 1e-4, 2, CELLS_X, CELLS_Y, CELLS_H)
+    assert (var[0, :2] >= -1e-15).all() and (hvx[0, :2] >= -1e-15).all()
+
+
+# --------------------------------------------------------------------------------------------
+# visibility clean-up
+
+DOWN = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0], [0, 0, 0, 1]])
+
+
+def _sensor_at(x, y, z):
+    t = DOWN.copy()
+    t[:3, 3] = (x, y, z)
+    return t
+
+
+def _points_below(sensor, world):
+    """Sensor-frame coordinates of world points for a DOWN sensor at ``sensor``."""
+    w = np.asarray(world, dtype=np.float64) - np.asarray(sensor)
+    return np.stack([w[:, 0], -w[:, 1], -w[:, 2]], axis=1).astype(np.float32)
+
+
+def _mapper():
+    cfg = MappingConfig(
+        length_in_x=3.0, length_in_y=3.0, resolution=0.1, min_variance=1e-6, max_variance=1e-2,
+        sensor_processor={"type": "structured_light", "normal_factor_a": 0.01},
+        enable_visibility_cleanup=False,
+    )
+    return ElevationMapper(cfg)
+
+
+@pytest.mark.parametrize(("ghost_height", "later", "removed"), [(0.8, 2.0, True), (0.3, 2.0, False), (0.8, 0.5, False)])
+def test_ray_passing_beneath_removes_the_ghost(ghost_height, later, removed):
+    mapper = _mapper()
+    ghost = (0.55, 0.05, ghost_height)
+    s1 = (0.55, 0.05, 2.0)
+    mapper.add_point_cloud(_points_below(s1, [ghost]), 0, _sensor_at(*s1), np.eye(4))
+    m = mapper.raw_map
+    idx = m.get_index(ghost[:2])
+    assert m.at("elevation", idx) == pytest.approx(ghost_height)
+    # later a sensor at (0.05, 0.05, 1.0) sees the floor at x = 1.05 through the ghost's cell:
+    # the ray's height at x = 0.55 is 0.03 + (1 − 0.03)·0.5 = 0.515
+    s2 = (0.05, 0.05, 1.0)
+    stamp = int(later * 1e9)
+    mapper.add_point_cloud(_points_below(s2, [(1.05, 0.05, 0.0)]), stamp, _sensor_at(*s2), np.eye(4))
+    n = mapper.visibility_cleanup(stamp)
+    assert (n == 1) is removed
+    assert bool(np.isnan(m.at("elevation", idx))) is removed
+    assert np.isfinite(m.at("elevation", m.get_index((1.05, 0.05))))
+    assert np.isnan(m.get("lowest_scan_point")).all()  # scan layers are reset
+
+
+def test_visibility_cleanup_runs_at_its_rate_inside_add():
+    mapper = _mapper()
+    mapper.config.enable_visibility_cleanup = True
+    mapper.config.visibility_cleanup_rate = 1.0
+    s1 = (0.55, 0.05, 2.0)
+    mapper.add_point_cloud(_points_below(s1, [(0.55, 0.05, 0.8)]), 0, _sensor_at(*s1), np.eye(4))
+    s2 = (0.05, 0.05, 1.0)
+    floor = _points_below(s2, [(1.05, 0.05, 0.0)])
+    stats = mapper.add_point_cloud(floor, int(0.5e9), _sensor_at(*s2), np.eye(4))
+    assert stats.cells_removed_visibility == 0  # not yet due
+    stats = mapper.add_point_cloud(floor, int(2e9), _sensor_at(*s2), np.eye(4))
+    assert stats.cells_removed_visibility == 1
+    assert "visibility" in stats.timings
