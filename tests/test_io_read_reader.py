@@ -70,18 +70,21 @@ def test_rosbag2_corpus_opens_or_fails_clearly(shared_data: Path, name: str) -> 
         assert log.duration == log.end_time - log.start_time > 0
 
 
-def test_service_events_are_reported_not_fatal(shared_data: Path) -> None:
+def test_service_events_decode_from_their_srv_definition(shared_data: Path) -> None:
+    """rosbag2 stores 'request --- response' as the definition of service event topics; the
+    events decode as ServiceEventInfo + request/response sequences of at most one element."""
     path = shared_data / "formats" / "rosbag2" / "mcap_bag_with_topics_and_service_events"
     with open_log(path) as log:
-        assert set(log.unreadable) == {
-            "/test_service1/_service_event",
-            "/test_service2/_service_event",
-        }
-        assert "service" in log.unreadable["/test_service1/_service_event"]
-        topics = [r.topic for r in log.messages()]
-        assert topics == ["/test_topic1", "/test_topic2"]
-        with pytest.raises(LogReadError, match="cannot be read"):
-            list(log.messages("/test_service1/_service_event"))
+        assert log.unreadable == {}
+        for topic in ("/test_service1/_service_event", "/test_service2/_service_event"):
+            events = [r.msg for r in log.messages(topic)]
+            assert [e.info.event_type for e in events] == [0, 3, 0, 3]  # sent, received
+            assert [e.info.sequence_number for e in events] == [1, 1, 2, 2]
+            for event in events:
+                sent = event.info.event_type == 0
+                assert (len(event.request), len(event.response)) == ((1, 0) if sent else (0, 1))
+            assert events[0].request[0].string_value == ""
+        assert log.skipped == 0
 
 
 def test_single_storage_files_equal_their_folder(shared_data: Path) -> None:
@@ -360,3 +363,15 @@ def test_sqlite3_bag_without_definitions_uses_builtin_and_msg_paths(tmp_path: Pa
         assert log.unreadable == {}
         record = log.first_message("/level")
         assert (record.msg.value, record.msg.unit) == (2.5, "m")
+    # garbage stored definitions: the built-in one is used where there is one
+    with sqlite3.connect(database) as connection:
+        connection.execute(
+            "INSERT INTO message_definitions (topic_type, encoding, encoded_message_definition,"
+            " type_description_hash) VALUES (?, 'ros2msg', 'float64[ x', ''), (?, 'ros2msg',"
+            " 'float64[ x', '')",
+            ("std_msgs/msg/String", "my_msgs/msg/Level"),
+        )
+    with open_log(path) as log:
+        assert list(log.unreadable) == ["/level"]
+        assert "cannot be parsed" in log.unreadable["/level"]
+        assert log.first_message("/chatter").msg.data == "hi"

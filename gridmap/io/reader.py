@@ -24,6 +24,7 @@ from typing import Any, NamedTuple
 from rosbags.interfaces import MessageDefinitionFormat, QosDurability
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg
 from rosbags.typesys import get_typestore as _rosbags_typestore
+from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
 from gridmap.errors import GridMapError, LogReadError
@@ -697,12 +698,13 @@ class _Resolver:
             if known:
                 return builtin, None
             return [], "the log has no definition of this type and it is unknown (--msg-path)"
-        if _SERVICE_SPLIT.search(channel.msgdef):
-            return self._fallback(
-                builtin, "a service event type; its request/response definition cannot be decoded"
-            )
         try:
-            types = _parse_definition(channel)
+            if _SERVICE_SPLIT.search(channel.msgdef):
+                types = _service_event_types(channel)
+            else:
+                types = _parse_definition(channel)
+        except _UnsupportedError as error:
+            return self._fallback(builtin, str(error))
         except Exception as error:
             return self._fallback(
                 builtin, f"its definition cannot be parsed ({_first_line(error)})"
@@ -734,6 +736,45 @@ class _Resolver:
             logger.debug("%s; using the built-in definition", reason)
             return builtin, None
         return [], reason
+
+
+class _UnsupportedError(Exception):
+    """A definition gridmap knows it cannot decode (the message says why)."""
+
+
+def _service_event_types(channel: _Channel) -> dict[str, Any]:
+    """Types of a ROS 2 service event (``pkg/srv/Name_Event``) from a ``.srv``-style definition.
+
+    rosbag2 records service events with the service's ``request --- response`` text as the
+    definition; the event message is ``service_msgs/ServiceEventInfo info``,
+    ``Name_Request[<=1] request`` and ``Name_Response[<=1] response``.
+    """
+    if channel.msgdef_format != "msg" or not channel.msgtype.endswith("_Event"):
+        raise _UnsupportedError("a service type; only service event topics can be decoded")
+    base = channel.msgtype[: -len("_Event")]
+    main, separator, dependencies = channel.msgdef.partition("=" * 80 + "\n")
+    parts = _SERVICE_SPLIT.split(main)
+    if len(parts) != 2:
+        raise _UnsupportedError("a service event type with a malformed request/response definition")
+    tail = separator + dependencies
+    types: dict[str, Any] = {}
+    package, _, name = base.partition("/srv/")
+    for suffix, text in (("_Request", parts[0]), ("_Response", parts[1])):
+        # rosbags only parses msg names; parse as pkg/msg/... and file the type under srv/
+        temporary = f"{package}/msg/{name}{suffix}"
+        parsed = get_types_from_msg(text.strip("\n") + "\n" + tail, temporary)
+        types[base + suffix] = parsed.pop(temporary)
+        types.update(parsed)
+    name, sequence = Nodetype.NAME, Nodetype.SEQUENCE
+    types[channel.msgtype] = (
+        [],
+        [
+            ("info", (name, "service_msgs/msg/ServiceEventInfo")),
+            ("request", (sequence, ((name, base + "_Request"), 1))),
+            ("response", (sequence, ((name, base + "_Response"), 1))),
+        ],
+    )
+    return types
 
 
 def _parse_definition(channel: _Channel) -> dict[str, Any]:
