@@ -129,6 +129,7 @@ class ReplaySummary:
     filter_failures: int = 0
     undecodable_messages: int = 0
     skipped_poses: int = 0
+    stream_error: str = ""
     stage_seconds: dict[str, float] = field(default_factory=dict)
     outputs: dict[str, Path] = field(default_factory=dict)
     wall_seconds: float = 0.0
@@ -158,6 +159,9 @@ class ReplaySummary:
         ]
         for reason, count in sorted(self.skipped.items()):
             out.append(f"  skipped {count}: {SKIP_REASONS.get(reason, reason)}")
+        unread = self.frames_total - self.frames_used - self.frames_skipped
+        if self.stream_error and unread > 0:
+            out.append(f"  not read {unread}: {self.stream_error}")
         if self.undecodable_messages:
             out.append(f"  {self.undecodable_messages} messages could not be decoded")
         share = 100.0 * self.points_kept / self.points_in if self.points_in else 0.0
@@ -407,7 +411,6 @@ class Replay:
         self.sensor_frame = ""
         self.base_frame = ""
         self.map_frame = ""
-        self.sensor_to_base_fixed: np.ndarray | None = None
         self.use_log_time = False
         self._rrd_logged_static = False
         self._png_count = 0
@@ -452,9 +455,10 @@ class Replay:
                     raise LogReadError(
                         f"{name}: {topic} holds {reader.topics[topic].msgtype}, not PointCloud2"
                     )
-        elif not available:
-            raise LogReadError(f"{name}: no sensor_msgs/PointCloud2 topic in the log")
-        elif len(available) > 1:
+        elif not any(reader.topics[t].count for t in available):
+            empty = f" (empty topics: {', '.join(available)})" if available else ""
+            raise LogReadError(f"{name}: no sensor_msgs/PointCloud2 messages in the log{empty}")
+        elif len(available := [t for t in available if reader.topics[t].count]) > 1:
             raise ConfigError(
                 f"{name}: several PointCloud2 topics ({', '.join(available)}); "
                 "choose with --cloud-topic (repeatable)"
@@ -477,7 +481,7 @@ class Replay:
                 )
             return clouds, pose_topic, pose_type
         for msgtype in POSE_TYPES:
-            found = reader.topics_of_type(msgtype)
+            found = [t for t in reader.topics_of_type(msgtype) if reader.topics[t].count]
             if len(found) == 1:
                 self._pick(f"pose topic: {found[0]} ({msgtype.split('/')[-1]})")
                 return clouds, found[0], msgtype
@@ -491,17 +495,24 @@ class Replay:
     def _read_static_tf(self, reader: Any) -> None:
         for topic in reader.topics_of_type(TF_TYPE):
             if topic == "/tf_static" or reader.topics[topic].latched:
-                for message in reader.messages(topic):
-                    self.frames.add_message(message.msg, static=True)
+                try:
+                    for message in reader.messages(topic):
+                        self.frames.add_message(message.msg, static=True)
+                except LogReadError as error:
+                    self._warn(f"{error}; using the {topic} transforms read before it")
 
-    def _discover_dynamic_tf(self, reader: Any, limit: int = 200) -> None:
+    def _discover_dynamic_tf(self, reader: Any, limit: int = 50) -> None:
+        """Learn the frame structure of /tf from its first messages."""
         if "/tf" not in reader.topics_of_type(TF_TYPE):
             return
-        with contextlib.closing(reader.messages("/tf")) as stream:
-            for count, message in enumerate(stream):
-                self.frames.add_message(message.msg, static=False)
-                if count >= limit:
-                    break
+        try:
+            with contextlib.closing(reader.messages("/tf")) as stream:
+                for count, message in enumerate(stream):
+                    self.frames.add_message(message.msg, static=False)
+                    if count >= limit:
+                        break
+        except LogReadError as error:
+            self._warn(f"{error}; the /tf frames seen before it are used")
         # Only the frame structure was wanted: the stream re-reads these samples in order.
         for child, (parent, _) in list(self.frames.dynamic.items()):
             self.frames.dynamic[child] = (parent, PoseTrack(self.frames.keep_ns))
@@ -509,8 +520,11 @@ class Replay:
     def _first_cloud(self, reader: Any, topics: list[str]) -> Any:
         with contextlib.closing(reader.messages(topics)) as stream:
             for message in stream:
-                return message
-        raise LogReadError(f"{reader.name}: the cloud topic(s) {', '.join(topics)} hold no message")
+                if message.msg.height * message.msg.width:
+                    return message
+        raise LogReadError(
+            f"{reader.name}: the cloud topic(s) {', '.join(topics)} hold no non-empty cloud"
+        )
 
     def _resolve_frames(self, reader: Any, pose_topic: str | None, pose_type: str) -> None:
         opts = self.options
@@ -525,7 +539,10 @@ class Replay:
 
             first = reader.first_message(pose_topic)
             if first is None:
-                raise LogReadError(f"{reader.name}: pose topic {pose_topic} holds no message")
+                raise LogReadError(
+                    f"{reader.name}: pose topic {pose_topic} holds no message; replay with "
+                    "--static if the sensor stood still"
+                )
             first_pose = pose_from_message(first.msg)
             frame, child = _strip(first_pose.frame_id), _strip(first_pose.child_frame_id)
             self.map_frame = _strip(opts.map_frame or frame or "map")
@@ -566,11 +583,12 @@ class Replay:
             self._pick(f"poses from TF: {self.base_frame} in {self.map_frame} (no covariance)")
         self._pick(f"frames: sensor {sensor}, base {self.base_frame}, map {self.map_frame}")
         if sensor != self.base_frame and self.base_frame not in frames.chain(sensor):
+            # Guessing the mount (identity) would turn a camera's view upside down: skip instead.
             self._warn(
                 f"no transform from the sensor frame {sensor} to the base frame "
-                f"{self.base_frame} in the log; assuming the sensor sits at the base (identity)"
+                f"{self.base_frame} in the log's TF (is /tf_static missing?); clouds without one "
+                "are skipped"
             )
-            self.sensor_to_base_fixed = np.eye(4)
 
     def _mapping_config(self, first_cloud: Any) -> Any:
         from gridmap.mapping import MappingConfig
@@ -761,12 +779,9 @@ class Replay:
                 return
             base_to_map, covariance = robot
             frame = _strip(item.msg.header.frame_id) or self.sensor_frame
-            if self.sensor_to_base_fixed is not None and frame == self.sensor_frame:
-                sensor_to_base = self.sensor_to_base_fixed
-            else:
-                sensor_to_base = self.frames.lookup(
-                    self.base_frame, frame, item.stamp, self.tolerance_ns
-                )
+            sensor_to_base = self.frames.lookup(
+                self.base_frame, frame, item.stamp, self.tolerance_ns
+            )
             if isinstance(sensor_to_base, str):
                 summary.skipped["no_sensor_tf"] += 1
                 return
@@ -1003,6 +1018,7 @@ class Replay:
                             self.frames.add_message(message.msg, static=False, stamp=stamp)
                         self._drain(message.log_time)
                 except LogReadError as error:
+                    summary.stream_error = str(error)
                     self._warn(f"{error}; the part before was processed")
                 self._drain(None)
                 self.progress.finish()
@@ -1032,7 +1048,13 @@ class Replay:
         )
         hint = ""
         pose_reasons = {"no_pose_yet", "no_pose", "out_of_tolerance"}
-        if set(summary.skipped) & pose_reasons:
+        if "no_sensor_tf" in summary.skipped:
+            hint = (
+                f"; the log has no transform from {self.sensor_frame} to {self.base_frame} "
+                "(/tf_static missing or naming other frames) — give --base-frame, or --static "
+                "if the sensor stood still"
+            )
+        elif set(summary.skipped) & pose_reasons:
             source = self.pose_topic or f"/tf ({self.base_frame} in {self.map_frame})"
             hint = (
                 f"; the pose source {source} does not cover the clouds' stamps (a different "

@@ -1,0 +1,211 @@
+"""Replay on broken logs: a clear message, the good part processed, non-zero exit only when
+nothing useful could be made, and no half-written outputs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag1 import Reader, Writer
+
+from gridmap_cli.main import cli
+
+SAMPLE_LOGS = Path(__file__).resolve().parent.parent / "sample_logs"
+SAMPLE = SAMPLE_LOGS / "sample_walk.bag"
+CONFIG = SAMPLE_LOGS / "mapping.yaml"
+T0 = 1_700_000_000 * 10**9
+
+
+def rewrite(dst: Path, keep: Callable[[str, int, bytes], bytes | None]) -> Path:
+    """Copy the sample bag message by message; ``keep`` returns the bytes to write or None."""
+    with Reader(SAMPLE) as reader, Writer(dst) as writer:
+        out = {
+            c.id: writer.add_connection(
+                c.topic,
+                c.msgtype,
+                msgdef=c.msgdef.data,
+                md5sum=c.digest,
+                callerid=c.ext.callerid,
+                latching=c.ext.latching,
+            )
+            for c in reader.connections
+        }
+        for connection, stamp, raw in reader.messages():
+            data = keep(connection.topic, stamp, bytes(raw))
+            if data is not None:
+                writer.write(out[connection.id], stamp, data)
+    return dst
+
+
+def run(*args: str) -> tuple[int, str]:
+    result = CliRunner().invoke(cli, ["replay", *args, "--quiet"])
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    return result.exit_code, result.output
+
+
+def test_log_without_clouds_fails_with_a_clear_message(tmp_path):
+    log = rewrite(tmp_path / "no_clouds.bag", lambda t, s, raw: None if "points" in t else raw)
+    code, out = run(str(log), "--bag", str(tmp_path / "out.bag"))
+    assert code == 1
+    assert "no sensor_msgs/PointCloud2 messages" in out and "no_clouds.bag" in out
+    assert "Traceback" not in out
+    assert not (tmp_path / "out.bag").exists()
+
+
+def test_log_without_poses_names_static_and_static_works(tmp_path):
+    log = rewrite(
+        tmp_path / "no_poses.bag",
+        lambda t, s, raw: None if t in ("/tf", "/state_estimator/pose_in_odom") else raw,
+    )
+    code, out = run(str(log), "--config", str(CONFIG))
+    assert code == 1
+    assert "--static" in out and "no pose source" in out
+    code, out = run(
+        str(log), "--static", "--bag", str(tmp_path / "static.bag"), "--config", str(CONFIG)
+    )
+    assert code == 0, out
+    assert "frames: 41 used" in out
+    # Without poses the map lives in the root of the camera's static TF tree.
+    with AnyReader([tmp_path / "static.bag"]) as reader:
+        connection = next(c for c in reader.connections if c.topic == "/elevation_map")
+        _, _, raw = next(iter(reader.messages([connection])))
+        assert reader.deserialize(raw, connection.msgtype).info.header.frame_id == "base"
+
+
+def test_missing_sensor_transform_is_named(tmp_path):
+    log = rewrite(
+        tmp_path / "no_tf_static.bag", lambda t, s, raw: None if t == "/tf_static" else raw
+    )
+    code, out = run(str(log), "--config", str(CONFIG), "--bag", str(tmp_path / "out.bag"))
+    assert code == 1
+    assert "camera_depth_optical_frame" in out and "/tf_static" in out
+    assert not (tmp_path / "out.bag").exists()
+
+
+def test_clouds_before_the_first_pose_are_skipped_and_counted(tmp_path):
+    late = T0 + 3 * 10**9  # poses (and /tf) start 3 s into the walk
+    log = rewrite(
+        tmp_path / "late_poses.bag",
+        lambda t, s, raw: (
+            None if t in ("/tf", "/state_estimator/pose_in_odom") and s < late else raw
+        ),
+    )
+    code, out = run(str(log), "--config", str(CONFIG), "--bag", str(tmp_path / "out.bag"))
+    assert code == 0, out
+    # Clouds at 0, 0.25, ... 2.75 s: 12 frames lack a pose (within 0.1 s of 3 s: none more).
+    assert "frames: 29 used, 12 skipped of 41 clouds" in out
+    assert "skipped 12: cloud before the first pose" in out
+    with AnyReader([tmp_path / "out.bag"]) as reader:
+        raw = [c for c in reader.connections if c.topic == "/elevation_map_raw"]
+        assert sum(c.msgcount for c in raw) == 29
+
+
+def test_corrupt_message_mid_log_is_skipped(tmp_path):
+    state = {"n": 0}
+
+    def corrupt(topic: str, stamp: int, raw: bytes) -> bytes:
+        if "points" in topic:
+            state["n"] += 1
+            if state["n"] == 20:
+                return raw[:50]  # the 20th cloud is cut short
+        return raw
+
+    log = rewrite(tmp_path / "corrupt.bag", corrupt)
+    code, out = run(str(log), "--config", str(CONFIG), "--bag", str(tmp_path / "out.bag"))
+    assert code == 0, out
+    assert "1 messages could not be decoded" in out
+    assert "frames: 40 used" in out
+
+
+def test_corrupt_chunk_mid_log_keeps_the_good_part(tmp_path):
+    data = bytearray(SAMPLE.read_bytes())
+    start = int(len(data) * 0.6)
+    data[start : start + 200_000] = b"\xff" * 200_000  # a destroyed stretch of chunk records
+    log = tmp_path / "corrupt_chunk.bag"
+    log.write_bytes(bytes(data))
+    code, out = run(str(log), "--config", str(CONFIG), "--bag", str(tmp_path / "out.bag"))
+    assert code == 0, out
+    used = int(out.split("frames: ")[1].split(" used")[0])
+    assert 10 <= used < 41
+    assert f"not read {41 - used}: " in out and "corrupt" in out
+    with AnyReader([tmp_path / "out.bag"]) as reader:
+        raw = [c for c in reader.connections if c.topic == "/elevation_map_raw"]
+        assert sum(c.msgcount for c in raw) == used
+
+
+def test_truncated_mcap_keeps_the_good_part(tmp_path):
+    folder = tmp_path / "truncated"
+    folder.mkdir()
+    source = SAMPLE_LOGS / "sample_walk_mcap" / "sample_walk_mcap.mcap"
+    data = source.read_bytes()
+    (folder / "truncated.mcap").write_bytes(data[: int(len(data) * 0.6)])
+    code, out = run(
+        str(folder / "truncated.mcap"), "--config", str(CONFIG), "--bag", str(tmp_path / "out.bag")
+    )
+    assert "Traceback" not in out
+    if code == 0:
+        # The readable first part was mapped; the summary says so.
+        used = int(out.split("frames: ")[1].split(" used")[0])
+        assert 10 <= used < 41
+        assert (tmp_path / "out.bag").exists()
+    else:
+        assert code == 1 and "truncated.mcap" in out
+
+
+def test_existing_output_is_not_overwritten(tmp_path):
+    target = tmp_path / "maps.bag"
+    target.write_bytes(b"keep me")
+    code, out = run("--bag", str(target))
+    assert code == 1 and "--overwrite" in out
+    assert target.read_bytes() == b"keep me"
+
+
+def test_unknown_cloud_topic_lists_the_known_ones(tmp_path):
+    code, out = run(str(SAMPLE), "--cloud-topic", "/nope")
+    assert code == 1
+    assert "/nope" in out and "/camera/depth/points" in out
+
+
+def test_failing_filter_chain_records_the_unfiltered_map(tmp_path):
+    chain = tmp_path / "broken.yaml"
+    chain.write_text(
+        "grid_map_filters:\n"
+        "  - name: broken\n"
+        "    type: gridMapFilters/MathExpressionFilter\n"
+        "    params: {output_layer: out, expression: no_such_layer + 1}\n"
+    )
+    code, out = run("--filters", str(chain), "--bag", str(tmp_path / "out.bag"))
+    assert code == 0, out
+    assert "filter failures:" in out
+    with AnyReader([tmp_path / "out.bag"]) as reader:
+        connection = next(c for c in reader.connections if c.topic == "/elevation_map")
+        *_, (_, _, raw) = reader.messages([connection])
+        layers = list(reader.deserialize(raw, connection.msgtype).layers)
+    assert "elevation" in layers and "out" not in layers
+
+
+def test_working_filter_chain_adds_its_layer(tmp_path):
+    chain = tmp_path / "chain.yaml"
+    chain.write_text(
+        "grid_map_filters:\n"
+        "  - name: smooth\n"
+        "    type: gridMapFilters/MeanInRadiusFilter\n"
+        "    params: {input_layer: elevation, output_layer: elevation_smooth, radius: 0.06}\n"
+    )
+    code, out = run("--filters", str(chain), "--bag", str(tmp_path / "out.bag"))
+    assert code == 0, out
+    assert "filter failures" not in out
+    with AnyReader([tmp_path / "out.bag"]) as reader:
+        connection = next(c for c in reader.connections if c.topic == "/elevation_map")
+        *_, (_, _, raw) = reader.messages([connection])
+        layers = list(reader.deserialize(raw, connection.msgtype).layers)
+    assert "elevation_smooth" in layers
+
+
+@pytest.mark.parametrize("value", ["-1"])
+def test_negative_fuse_rate_is_refused(value):
+    code, out = run("--fuse-rate", value)
+    assert code == 2 and "--fuse-rate" in out
