@@ -201,6 +201,8 @@ def test_several_files_merge_in_time_order_with_window(tmp_path: Path) -> None:
         assert [r.log_time for r in log.messages(start=3, end=7)] == [3, 4, 7]
         assert [r.msg.data for r in log.messages("/b", start=3)] == ["/b:1", "/b:2"]
         assert set(log.topics) == {"/a", "/b"}
+        assert list(log.messages([])) == []
+        assert list(log.messages(start=9)) == []
 
 
 def test_header_stamp_window(tmp_path: Path) -> None:

@@ -474,6 +474,8 @@ class LogReader:
             for source in self._sources
             if any(c in source.channels for c in channels)
         ]
+        if not streams:
+            return
         merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda m: m[0])
         for log_time, channel, data in self._guard(merged):
             msg = self._decode(channel, data, log_time)
