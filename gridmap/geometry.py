@@ -390,6 +390,29 @@ def _bound_position(
     return out[0], out[1]
 
 
+def _bound_inside(
+    px: float, py: float, lx: float, ly: float, cx: float, cy: float
+) -> tuple[float, float]:
+    """boundPositionToRange, plus a nudge towards the centre where its epsilon is too small.
+
+    grid_map's epsilon can leave a corner exactly on the (outside) min edge when the map length
+    is not exact in binary (e.g. 3·0.2); its getSubmap then fails. We step inwards instead.
+    """
+    bx, by = _bound_position(px, py, lx, ly, cx, cy)
+    for _ in range(64):
+        if _within_map(bx, by, lx, ly, cx, cy):
+            break
+        if not -((bx - cx) - 0.5 * lx) < lx:
+            bx = math.nextafter(bx, cx)
+        if not -((by - cy) - 0.5 * ly) < ly:
+            by = math.nextafter(by, cy)
+        if not -((bx - cx) - 0.5 * lx) >= 0.0:
+            bx = math.nextafter(bx, cx)
+        if not -((by - cy) - 0.5 * ly) >= 0.0:
+            by = math.nextafter(by, cy)
+    return bx, by
+
+
 def get_index_from_buffer_index(
     buffer_index: Sequence[int], buffer_size: Sequence[int], buffer_start_index: Sequence[int]
 ) -> np.ndarray:
@@ -437,11 +460,11 @@ def _submap_information(
     s0: int,
     s1: int,
 ) -> tuple[tuple[int, int], tuple[int, int], tuple[float, float], tuple[float, float], Any] | None:
-    tlx, tly = _bound_position(qx + 0.5 * qlx, qy + 0.5 * qly, lx, ly, cx, cy)
+    tlx, tly = _bound_inside(qx + 0.5 * qlx, qy + 0.5 * qly, lx, ly, cx, cy)
     top_left = _index_from_position(tlx, tly, lx, ly, cx, cy, r, n0, n1, s0, s1)
     if top_left is None:
         return None
-    brx, bry = _bound_position(qx - 0.5 * qlx, qy - 0.5 * qly, lx, ly, cx, cy)
+    brx, bry = _bound_inside(qx - 0.5 * qlx, qy - 0.5 * qly, lx, ly, cx, cy)
     bottom_right = _index_from_position(brx, bry, lx, ly, cx, cy, r, n0, n1, s0, s1)
     if bottom_right is None:
         return None
@@ -582,28 +605,45 @@ def _indices_from_points(
     s0: int,
     s1: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    half = np.array((0.5 * lx, 0.5 * ly))
-    centre = np.array((cx, cy))
-    # inside: −((p − P) − L/2) ∈ [0, L)  ⇔  (p − P) − L/2 ∈ (−L, 0]
-    t = points - centre
-    t -= half
-    ok = t <= 0.0
-    ok &= t > np.array((-lx, -ly))
-    # Both columns true ⇔ the two bool bytes of the row read as 0x0101.
-    inside = ok.view(np.uint16).ravel() == 0x0101 if ok.flags.c_contiguous else ok.all(axis=1)
-    # index: trunc(−((p − L/2) − P)/r) == trunc(((p − L/2) − P)/(−r)) exactly.
-    np.subtract(points, half, out=t)
-    t -= centre
-    t /= -r
-    with np.errstate(invalid="ignore"):
-        idx = t.astype(np.intp)
-    np.minimum(idx, np.array((n0 - 1, n1 - 1)), out=idx)
-    if s0 or s1:
-        idx += np.array((s0, s1))
-        size = np.array((n0, n1))
-        np.subtract(idx, size, out=idx, where=idx >= size)
-    idx[~inside] = -1
-    return idx, inside
+    # Column by column: numpy broadcasting over a length-2 inner axis is several times slower.
+    count = len(points)
+    out = np.empty((2, count), dtype=np.intp)
+    inside = np.empty(count, dtype=bool)
+    work = np.empty(count, dtype=np.float64)
+    ok = np.empty(count, dtype=bool)
+    for axis, (length, centre, n, start) in enumerate(((lx, cx, n0, s0), (ly, cy, n1, s1))):
+        p = points[:, axis]
+        half = 0.5 * length
+        # inside: −((p − P) − L/2) ∈ [0, L)  ⇔  (p − P) − L/2 ∈ (−L, 0]
+        np.subtract(p, centre, out=work)
+        work -= half
+        np.less_equal(work, 0.0, out=ok if axis else inside)
+        if axis:
+            inside &= ok
+        np.greater(work, -length, out=ok)
+        inside &= ok
+        # index: trunc(−((p − L/2) − P)/r) == trunc(((p − L/2) − P)/(−r)) exactly.
+        np.subtract(p, half, out=work)
+        work -= centre
+        work /= -r
+        row = out[axis]
+        with np.errstate(invalid="ignore"):
+            np.copyto(row, work, casting="unsafe")  # truncates towards zero, as C++ does
+        if start:
+            # One gather does the wrap and the clamp of index == size (just inside the min edge).
+            table = np.arange(start, start + n, dtype=np.intp)
+            table[n - start :] -= n
+            unwrapped = work.view(np.intp)  # reuse the scratch buffer
+            unwrapped[...] = row
+            np.take(table, unwrapped, mode="clip", out=row)
+        else:
+            # Truncation gives ≥ 0 inside the map; only index == size needs clamping.
+            np.minimum(row, n - 1, out=row)
+    if not inside.all():
+        outside = ~inside
+        out[0][outside] = -1
+        out[1][outside] = -1
+    return out.T, inside
 
 
 def get_indices_from_positions(

@@ -1,7 +1,27 @@
-"""Interpolation of a layer at arbitrary positions (nearest, linear, cubic convolution, cubic)."""
+"""Values of a layer at arbitrary positions: nearest, bilinear, cubic convolution, bicubic.
+
+Semantics follow grid_map's ``GridMap::atPosition`` and ``CubicInterpolation.cpp``:
+
+- ``nearest``: the cell containing the position.
+- ``linear``: bilinear between the four cell centres around the position; where that 2×2 block
+  leaves the map the nearest cell is used. A NaN among the four gives NaN (as in grid_map).
+- ``cubic_convolution``: Keys' cubic convolution (a = −0.5) on the 4×4 cells around the cell
+  containing the position (grid_map's stencil: samples at t = −1, 0, 1, 2 with t measured from
+  that cell's centre towards +x / +y).
+- ``cubic``: bicubic Hermite interpolation on the unit square of cell centres around the
+  position, derivatives by central differences.
+
+Both cubic methods clamp neighbours to the map's edge cells and fall back to ``linear`` when the
+result is not finite; ``linear`` falls back to ``nearest``. Neighbours are taken in unwrapped
+index space, so results are the same on a moved map as on an unmoved one (grid_map reads
+neighbours across the buffer seam and wraps index −1 to the far edge; see docs/divergences.md).
+Arithmetic is done in float64 from the float32 layer values and the result is rounded to
+float32, as grid_map returns a float.
+"""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -13,32 +33,246 @@ if TYPE_CHECKING:
 
     from gridmap.grid_map import GridMap
 
+__all__ = ["METHODS", "at_position", "at_positions"]
+
 METHODS = ("nearest", "linear", "cubic_convolution", "cubic")
 
+# Keys' cubic convolution with a = −0.5, times 2 (grid_map multiplies the result by 0.5).
+_CONVOLUTION = np.array(
+    [[0.0, 2.0, 0.0, 0.0], [-1.0, 0.0, 1.0, 0.0], [2.0, -5.0, 4.0, -1.0], [-1.0, 3.0, -3.0, 1.0]]
+)
+# Bicubic Hermite coefficient matrix (coefficients = B · F · Bᵀ).
+_BICUBIC = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [-3.0, 3.0, -2.0, -1.0], [2.0, -2.0, 1.0, 1.0]]
+)
 
-def _check_method(method: str) -> None:
+
+def _check_method(method: Any) -> None:
     if method not in METHODS:
         raise ValueError(f"unknown interpolation method {method!r}; valid: {', '.join(METHODS)}")
+
+
+class _Grid:
+    """Geometry of a map in unwrapped index space, and reads of one layer through it."""
+
+    def __init__(self, m: GridMap, layer: str) -> None:
+        self.data = m.get(layer)
+        self.flat = self.data.reshape(-1)
+        self.n0, self.n1 = m._size
+        self.s0, self.s1 = m._start
+        self.r = m._resolution
+        lx, ly = m._length
+        self.length = (lx, ly)
+        self.position = m._position
+        # Centre of unwrapped cell (0, 0); cell u is at first − r·u.
+        self.first_x = m._position[0] + (0.5 * lx - 0.5 * self.r)
+        self.first_y = m._position[1] + (0.5 * ly - 0.5 * self.r)
+
+    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Lookup tables unwrapped index k → buffer offset of cell k and of cell k − 1.
+
+        Row offsets are multiplied by n1. Indices −1 and n (and n + 1) map to the edge cells:
+        clamped, never wrapped.
+        """
+        k0 = np.arange(self.n0 + 1)
+        k1 = np.arange(self.n1 + 1)
+
+        def rows(k: np.ndarray) -> np.ndarray:
+            return ((np.clip(k, 0, self.n0 - 1) + self.s0) % self.n0) * self.n1
+
+        def cols(k: np.ndarray) -> np.ndarray:
+            return (np.clip(k, 0, self.n1 - 1) + self.s1) % self.n1
+
+        return rows(k0), rows(k0 - 1), cols(k1), cols(k1 - 1)
+
+    def read(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Values at unwrapped indices (already in range), as float64."""
+        if self.s0:
+            u = u + self.s0
+            u -= self.n0 * (u >= self.n0)
+        if self.s1:
+            v = v + self.s1
+            v -= self.n1 * (v >= self.n1)
+        return self.flat[u * self.n1 + v].astype(np.float64)
+
+    def read_clamped(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Values at unwrapped indices clamped to the map (edge cells repeat, never wrap)."""
+        return self.read(np.clip(u, 0, self.n0 - 1), np.clip(v, 0, self.n1 - 1))
+
+
+def _locate(g: _Grid, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    (lx, ly), (cx, cy) = g.length, g.position
+    return _g._indices_from_points(pts, lx, ly, cx, cy, g.r, g.n0, g.n1, 0, 0)
+
+
+def _linear(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Bilinear values; the nearest cell where the 2×2 block leaves the map."""
+    r = g.r
+    # The block's min-x/min-y corner: the cell itself when the position is at or above its
+    # centre (the other corner is then the +x/+y neighbour, index − 1), else the −x neighbour.
+    # d = offset from the cell centre in cells; rx = offset from the corner's centre.
+    dx = px - (g.first_x - r * u)
+    dx /= r
+    below_x = dx < 0.0
+    u0 = u + below_x
+    rx = dx
+    rx += below_x
+    dy = py - (g.first_y - r * v)
+    dy /= r
+    below_y = dy < 0.0
+    v0 = v + below_y
+    ry = dy
+    ry += below_y
+    row, row_plus_x, col, col_plus_y = g.tables()
+    r0 = np.take(row, u0)
+    r1 = np.take(row_plus_x, u0)
+    c0 = np.take(col, v0)
+    c1 = np.take(col_plus_y, v0)
+    flat = g.flat
+    f00 = np.take(flat, r0 + c0)
+    f10 = np.take(flat, r1 + c0)
+    f01 = np.take(flat, r0 + c1)
+    f11 = np.take(flat, r1 + c1)
+    fx = 1.0 - rx
+    out = f00 * fx
+    out += f10 * rx
+    out *= 1.0 - ry
+    lower = f01 * fx
+    lower += f11 * rx
+    lower *= ry
+    out += lower
+    # Where the 2×2 block leaves the map: the nearest cell (grid_map's fallback).
+    if u0.min() < 1 or u0.max() >= g.n0 or v0.min() < 1 or v0.max() >= g.n1:
+        edge = (u0 < 1) | (u0 >= g.n0) | (v0 < 1) | (v0 >= g.n1)
+        out[edge] = g.read(u[edge], v[edge])
+    return out
+
+
+def _cubic_convolution(
+    g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray
+) -> np.ndarray:
+    r = g.r
+    tx = (px - (g.first_x - r * u)) / r
+    ty = (py - (g.first_y - r * v)) / r
+    steps = np.array([1, 0, -1, -2])  # t = −1, 0, 1, 2 (index decreases towards +x / +y)
+    uu = np.clip(u[:, None] + steps, 0, g.n0 - 1)  # (N, 4)
+    vv = np.clip(v[:, None] + steps, 0, g.n1 - 1)
+    shape = (len(u), 4, 4)
+    values = g.read(np.broadcast_to(uu[:, None, :], shape), np.broadcast_to(vv[:, :, None], shape))
+    # values[n, ky, kx]
+    tvec_x = 0.5 * np.stack([np.ones_like(tx), tx, tx * tx, tx * tx * tx], axis=1)
+    tvec_y = 0.5 * np.stack([np.ones_like(ty), ty, ty * ty, ty * ty * ty], axis=1)
+    rows = np.einsum("nkx,mx,nm->nk", values, _CONVOLUTION, tvec_x)
+    return np.einsum("nk,mk,nm->n", rows, _CONVOLUTION, tvec_y)
+
+
+def _cubic(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    r = g.r
+    n = len(u)
+    # Unit square of cell centres around the position: "left" = lower x (higher index).
+    above_x = px > g.first_x - r * u
+    above_y = py > g.first_y - r * v
+    left = np.clip(np.where(above_x, u, u + 1), 0, g.n0 - 1)
+    right = np.clip(np.where(above_x, u - 1, u), 0, g.n0 - 1)
+    bottom = np.clip(np.where(above_y, v, v + 1), 0, g.n1 - 1)
+    top = np.clip(np.where(above_y, v - 1, v), 0, g.n1 - 1)
+    f = np.empty((n, 4, 4))
+    for a, ua in enumerate((left, right)):
+        for b, vb in enumerate((bottom, top)):
+            rd = g.read_clamped
+            f[:, a, b] = g.read(ua, vb)
+            f[:, 2 + a, b] = (rd(ua - 1, vb) - rd(ua + 1, vb)) / (2.0 * r) * r
+            f[:, a, 2 + b] = (rd(ua, vb - 1) - rd(ua, vb + 1)) / (2.0 * r) * r
+            f[:, 2 + a, 2 + b] = (
+                (rd(ua - 1, vb - 1) - rd(ua - 1, vb + 1) - rd(ua + 1, vb - 1) + rd(ua + 1, vb + 1))
+                / (4.0 * r * r)
+                * r
+                * r
+            )
+    tx = (px - (g.first_x - r * left)) / r
+    ty = (py - (g.first_y - r * bottom)) / r
+    coeff = _BICUBIC @ (f @ _BICUBIC.T)
+    xvec = np.stack([np.ones_like(tx), tx, tx * tx, tx * tx * tx], axis=1)
+    yvec = np.stack([np.ones_like(ty), ty, ty * ty, ty * ty * ty], axis=1)
+    return np.einsum("nx,nxy,ny->n", xvec, coeff, yvec)
+
+
+def _evaluate(  # noqa: PLR0917
+    g: _Grid, method: str, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray
+) -> np.ndarray:
+    """Values for positions inside the map, with grid_map's fallback chain."""
+    if method == "nearest":
+        return g.read(u, v)
+    if method == "linear":
+        return _linear(g, px, py, u, v)
+    with np.errstate(invalid="ignore", over="ignore"):
+        fn = _cubic if method == "cubic" else _cubic_convolution
+        out = fn(g, px, py, u, v)
+    bad = ~np.isfinite(out)
+    if bad.any():
+        out[bad] = _linear(g, px[bad], py[bad], u[bad], v[bad])
+    return out
+
+
+def at_positions(m: GridMap, layer: str, positions: Any, method: str = "nearest") -> np.ndarray:
+    """Vectorized ``at_position``: float32 values for (N, 2) positions, NaN outside the map."""
+    _check_method(method)
+    pts = _g._as_points(positions, "positions", np.float64)
+    g = _Grid(m, layer)
+    out = np.full(len(pts), np.nan, dtype=np.float32)
+    if m._resolution == 0.0 or len(pts) == 0:
+        return out
+    idx, inside = _locate(g, pts)
+    if inside.all():
+        out[:] = _evaluate(g, method, pts[:, 0], pts[:, 1], idx[:, 0], idx[:, 1])
+    elif inside.any():
+        sel = pts[inside]
+        out[inside] = _evaluate(g, method, sel[:, 0], sel[:, 1], idx[inside, 0], idx[inside, 1])
+    return out
 
 
 def at_position(
     m: GridMap, layer: str, position: Sequence[float], method: str = "nearest"
 ) -> float:
-    """Value of ``layer`` at ``position`` (see GridMap.at_position)."""
+    """Value of ``layer`` at ``position``; IndexError when the position is outside the map."""
     _check_method(method)
     arr = m.get(layer)
     px, py = _g._float_pair(position, "position")
-    idx = m._index(px, py) if m.resolution else None
+    idx = m._index(px, py) if m._resolution else None
     if idx is None:
         raise IndexError(f"position ({px}, {py}) is outside the map")
-    return float(arr[idx])
+    if method == "nearest":
+        return float(arr[idx])
+    if method == "linear":
+        return _linear_scalar(m, arr, px, py)
+    value = at_positions(m, layer, ((px, py),), method)[0]
+    return float(value)
 
 
-def at_positions(m: GridMap, layer: str, positions: Any, method: str = "nearest") -> np.ndarray:
-    """Vectorized at_position: NaN where a position is outside the map."""
-    _check_method(method)
-    arr = m.get(layer)
-    idx, inside = m.get_indices(positions)
-    out = arr[idx[:, 0], idx[:, 1]].astype(np.float64)
-    out[~inside] = np.nan
-    return out
+def _linear_scalar(m: GridMap, arr: np.ndarray, px: float, py: float) -> float:
+    """Pure-Python bilinear for one position (same arithmetic as the vectorized form)."""
+    (n0, n1), (s0, s1), r = m._size, m._start, m._resolution
+    (lx, ly), (cx, cy) = m._length, m._position
+    unwrapped = _g._index_from_position(px, py, lx, ly, cx, cy, r, n0, n1, 0, 0)
+    assert unwrapped is not None
+    u, v = unwrapped
+    first_x = cx + (0.5 * lx - 0.5 * r)
+    first_y = cy + (0.5 * ly - 0.5 * r)
+    u0 = u + (px < first_x - r * u)
+    v0 = v + (py < first_y - r * v)
+
+    def read(i: int, j: int) -> float:
+        return float(arr[(i + s0) % n0, (j + s1) % n1])
+
+    if not (1 <= u0 < n0 and 1 <= v0 < n1):
+        return read(u, v)
+    rx = (px - (first_x - r * u0)) / r
+    ry = (py - (first_y - r * v0)) / r
+    fx, fy = 1.0 - rx, 1.0 - ry
+    value = (
+        read(u0, v0) * fx * fy
+        + read(u0 - 1, v0) * rx * fy
+        + read(u0, v0 - 1) * fx * ry
+        + read(u0 - 1, v0 - 1) * rx * ry
+    )
+    return float(np.float32(value)) if math.isfinite(value) else value
