@@ -640,8 +640,8 @@ def _signum(value: int) -> int:
     return (value > 0) - (value < 0)
 
 
-@functools.lru_cache(maxsize=4096)
-def _ring_offsets(distance: int) -> NDArray[np.intp]:
+@functools.lru_cache(maxsize=2048)
+def _ring_offsets(distance: int) -> NDArray[np.int32]:
     """Offsets of grid_map's spiral ring at ``distance``, in the order grid_map builds them.
 
     A property of the integer distance alone, so it is computed once per distance; the walk
@@ -663,7 +663,7 @@ def _ring_offsets(distance: int) -> NDArray[np.intp]:
             break
         if len(points) > 16 * distance + 16:  # pragma: no cover - defensive
             raise RuntimeError(f"spiral ring {distance} does not close")
-    return _readonly(np.array(points, dtype=np.intp))
+    return _readonly(np.array(points, dtype=np.int32))
 
 
 class SpiralIterator(_CellIterator):
@@ -687,14 +687,22 @@ class SpiralIterator(_CellIterator):
     def _compute_indices(self) -> NDArray[np.intp]:
         g = self._geometry
         centre = self._center_index
-        offsets, ring = _spiral_table(self.n_rings)
+        # Ring d holds offsets of norm in [d, d + 1): rings wholly outside the map are empty
+        # and need not be built.
+        n0, n1 = (int(v) for v in g.size)
+        near = [max(0 - c, 0, c - (n - 1)) for c, n in zip(centre.tolist(), (n0, n1), strict=True)]
+        far = [
+            max(abs(c), abs(c - (n - 1))) for c, n in zip(centre.tolist(), (n0, n1), strict=True)
+        ]
+        first_ring = max(1, math.floor(math.hypot(*near)) - 1)
+        last_ring = min(self.n_rings, math.floor(math.hypot(*far)))
+        offsets, ring = _spiral_table(first_ring, last_ring)
         # Column by column: (N, 2) reductions along the short axis are slow in numpy.
         ui = np.empty(offsets.shape[0] + 1, dtype=np.intp)
         uj = np.empty_like(ui)
         ui[0], uj[0] = centre
         np.add(offsets[:, 0], centre[0], out=ui[1:])
         np.add(offsets[:, 1], centre[1], out=uj[1:])
-        n0, n1 = (int(v) for v in g.size)
         keep = (ui >= 0) & (ui < n0) & (uj >= 0) & (uj < n1)
         # Only the two outermost rings are tested against the radius, as in grid_map.
         first_outer = 1 + int(np.searchsorted(ring, self.n_rings - 1, side="left"))
@@ -706,13 +714,13 @@ class SpiralIterator(_CellIterator):
         return g.to_buffer(unwrapped)
 
 
-@functools.lru_cache(maxsize=32)
-def _spiral_table(n_rings: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Offsets of rings 1 … n_rings in yield order (each ring reversed) and their ring number."""
-    if n_rings < 1:
-        return np.empty((0, 2), dtype=np.intp), np.empty(0, dtype=np.intp)
-    rings = [_ring_offsets(d)[::-1] for d in range(1, n_rings + 1)]
-    numbers = np.repeat(np.arange(1, n_rings + 1), [r.shape[0] for r in rings])
+@functools.lru_cache(maxsize=8)
+def _spiral_table(first: int, last: int) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """Offsets of rings first … last in yield order (each ring reversed), and ring numbers."""
+    if last < first:
+        return np.empty((0, 2), dtype=np.int32), np.empty(0, dtype=np.int32)
+    rings = [_ring_offsets(d)[::-1] for d in range(first, last + 1)]
+    numbers = np.repeat(np.arange(first, last + 1, dtype=np.int32), [r.shape[0] for r in rings])
     return _readonly(np.concatenate(rings)), _readonly(numbers)
 
 

@@ -503,3 +503,55 @@ def test_iterators_snapshot_geometry_and_are_reusable() -> None:
     before = list(it)
     m.move((0.2, 0.0))
     assert list(it) == before  # computed for the geometry at construction
+
+
+def reference_spiral(m: GridMap, center, radius) -> list[tuple[int, int]]:
+    """grid_map's SpiralIterator written out plainly, in unwrapped index space."""
+    r = m.resolution
+    n0, n1 = (int(v) for v in m.size)
+    ci = math.trunc(-(((center[0] - 0.5 * m.length[0]) - m.position[0]) / r))
+    cj = math.trunc(-(((center[1] - 0.5 * m.length[1]) - m.position[1]) / r))
+    n_rings = math.ceil(radius / r)
+
+    def position(i, j):
+        return (m.position[0] + (0.5 * m.length[0] - 0.5 * r)) - r * i, (
+            m.position[1] + (0.5 * m.length[1] - 0.5 * r)
+        ) - r * j
+
+    out = [(ci, cj)] if 0 <= ci < n0 and 0 <= cj < n1 else []
+    for d in range(1, n_rings + 1):
+        ring = []
+        x, y = d, 0
+        while True:
+            i, j = ci + x, cj + y
+            if 0 <= i < n0 and 0 <= j < n1:
+                px, py = position(i, j)
+                inner = d < n_rings - 1
+                if inner or (px - center[0]) ** 2 + (py - center[1]) ** 2 <= radius * radius:
+                    ring.append((i, j))
+            nx = -((y > 0) - (y < 0))
+            ny = (x > 0) - (x < 0)
+            if nx != 0 and int(math.sqrt((x + nx) ** 2 + y**2)) == d:
+                x += nx
+            elif ny != 0 and int(math.sqrt(x**2 + (y + ny) ** 2)) == d:
+                y += ny
+            else:
+                x, y = x + nx, y + ny
+            if (x, y) == (d, 0):
+                break
+        out.extend(reversed(ring))
+    start, size = m.start_index, m.size
+    return [tuple(int(v) for v in (np.array(c) + start) % size) for c in out]
+
+
+@regions_settings
+@given(st.data())
+def test_spiral_equals_reference_loop(data) -> None:
+    m = data.draw(maps())
+    c = (coordinate_near(m, data.draw, 0), coordinate_near(m, data.draw, 1))
+    if data.draw(st.booleans()):  # sometimes far outside: the leading rings are all empty
+        c = (c[0] + data.draw(st.sampled_from([-3.0, 3.0])) * float(m.length[0]), c[1])
+    radius = data.draw(st.floats(0.0, 4.0 * float(m.length.max())))
+    it = SpiralIterator(m, c, radius)
+    assert list(it) == reference_spiral(m, c, radius)
+    check_consistent(it, m)
