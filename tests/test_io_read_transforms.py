@@ -221,3 +221,25 @@ def test_pose_track_from_real_odometry(shared_data: Path) -> None:
     expected = (poses[0].matrix[:3, 3] + poses[1].matrix[:3, 3]) / 2
     np.testing.assert_allclose(track.at(mid)[:3, 3], expected, atol=1e-6)
     np.testing.assert_allclose(track.at(poses[3].stamp), poses[3].matrix, atol=1e-12)
+
+
+def test_series_out_of_order_inserts_match_sorted_reference() -> None:
+    rng = np.random.default_rng(5)
+    stamps = rng.permutation(np.arange(0, 200) * 10)
+    x = {int(t): float(t) * 0.5 for t in stamps}
+    buffer = TransformBuffer(tolerance=0)
+    for t in stamps:
+        buffer.set_transform(
+            "a", "b", int(t), transform_matrix([x[int(t)], 0, 0], yaw_quaternion(t * 1e-3))
+        )
+    buffer.set_transform(
+        "a", "b", 500, transform_matrix([-1, 0, 0], yaw_quaternion(0.5))
+    )  # replaces
+    assert buffer.time_range("b") == (0, 1990)
+    queries = np.array([0, 5, 495, 500, 505, 1985, 1990])
+    result = buffer.lookup_many("a", "b", queries)
+    # x(t) = t / 2 except the replaced sample x(500) = -1
+    expected_x = [0.0, 2.5, (245 - 1) / 2, -1.0, (-1 + 255) / 2, 992.5, 995.0]
+    np.testing.assert_allclose(result[:, 0, 3], expected_x)
+    np.testing.assert_allclose(result[0, :3, :3], np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(result[-1, :3, :3], rz(1.99), atol=1e-12)

@@ -83,6 +83,7 @@ class PoseTrack:
         self.child_frame_id = ""
         self._series = TransformSeries()
         self._covariances: dict[int, np.ndarray] = {}
+        self._covariance_keys: np.ndarray | None = None
 
     @classmethod
     def from_poses(cls, poses: Iterable[Pose], tolerance: int = 100_000_000) -> PoseTrack:
@@ -99,6 +100,7 @@ class PoseTrack:
         self._series.add(pose.stamp, pose.matrix)
         if pose.covariance is not None:
             self._covariances[pose.stamp] = np.asarray(pose.covariance, dtype=np.float64)
+            self._covariance_keys = None
 
     def add_message(self, msg: Any) -> Pose:
         """Add the pose of a pose message; returns it."""
@@ -118,7 +120,7 @@ class PoseTrack:
         """(first, last) stamp [ns]."""
         if not len(self):
             raise TransformLookupError("pose track is empty")
-        return self._series.stamps[0], self._series.stamps[-1]
+        return self._series.first, self._series.last
 
     def at(self, stamp: int) -> np.ndarray:
         """The 4×4 pose at ``stamp`` [ns]."""
@@ -133,7 +135,9 @@ class PoseTrack:
         """6×6 covariance at ``stamp`` (linear between neighbours), None without covariances."""
         if not self._covariances:
             return None
-        keys = np.array(sorted(self._covariances), dtype=np.int64)
+        if self._covariance_keys is None:
+            self._covariance_keys = np.array(sorted(self._covariances), dtype=np.int64)
+        keys = self._covariance_keys
         if stamp <= keys[0]:
             return self._covariances[int(keys[0])].copy()
         if stamp >= keys[-1]:

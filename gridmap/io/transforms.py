@@ -7,10 +7,9 @@ Quaternions are (x, y, z, w) as in ROS messages. A 4×4 matrix ``T_a_b`` maps po
 
 from __future__ import annotations
 
-import bisect
 import logging
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -129,40 +128,67 @@ def pose_msg_to_matrix(pose: Any) -> np.ndarray:
 
 
 # --- time series of one transform ----------------------------------------------------------
-@dataclass
 class TransformSeries:
-    """Timestamped transforms of one link, interpolated in time (linear + slerp)."""
+    """Timestamped transforms of one link, interpolated in time (linear + slerp).
 
-    stamps: list[int] = field(default_factory=list)
-    translations: list[np.ndarray] = field(default_factory=list)
-    quaternions: list[np.ndarray] = field(default_factory=list)
-    _arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    Samples live in growable numpy arrays: in-order appends (the usual case when streaming a
+    log) are amortized O(1), so interleaving ``add`` and ``at`` stays linear overall.
+    """
+
+    def __init__(self) -> None:
+        self._size = 0
+        self._stamps = np.empty(16, dtype=np.int64)
+        self._translations = np.empty((16, 3))
+        self._quaternions = np.empty((16, 4))
 
     def add(self, stamp: int, matrix: ArrayLike) -> None:
         """Insert a transform at ``stamp`` [ns] (out of order is fine; equal stamps replace)."""
         translation, quaternion = matrix_to_translation_quaternion(matrix)
-        position = bisect.bisect_left(self.stamps, stamp)
-        if position < len(self.stamps) and self.stamps[position] == stamp:
-            self.translations[position] = translation
-            self.quaternions[position] = quaternion
+        stamp = int(stamp)
+        size = self._size
+        if size and stamp <= self._stamps[size - 1]:
+            position = int(np.searchsorted(self._stamps[:size], stamp))
+            if self._stamps[position] == stamp:
+                self._translations[position] = translation
+                self._quaternions[position] = quaternion
+                return
         else:
-            self.stamps.insert(position, stamp)
-            self.translations.insert(position, translation)
-            self.quaternions.insert(position, quaternion)
-        self._arrays = None
+            position = size
+        if size == self._stamps.shape[0]:
+            capacity = 2 * size
+            self._stamps = np.resize(self._stamps, capacity)
+            self._translations = np.resize(self._translations, (capacity, 3))
+            self._quaternions = np.resize(self._quaternions, (capacity, 4))
+        if position < size:  # shift the later samples up by one
+            self._stamps[position + 1 : size + 1] = self._stamps[position:size].copy()
+            self._translations[position + 1 : size + 1] = self._translations[position:size].copy()
+            self._quaternions[position + 1 : size + 1] = self._quaternions[position:size].copy()
+        self._stamps[position] = stamp
+        self._translations[position] = translation
+        self._quaternions[position] = quaternion
+        self._size = size + 1
 
     def __len__(self) -> int:
-        return len(self.stamps)
+        return self._size
+
+    @property
+    def first(self) -> int:
+        """Stamp of the first sample [ns]."""
+        if not self._size:
+            raise TransformLookupError("no data")
+        return int(self._stamps[0])
+
+    @property
+    def last(self) -> int:
+        """Stamp of the last sample [ns]."""
+        if not self._size:
+            raise TransformLookupError("no data")
+        return int(self._stamps[self._size - 1])
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(stamps (M,) int64, translations (M, 3), quaternions (M, 4))."""
-        if self._arrays is None:
-            self._arrays = (
-                np.asarray(self.stamps, dtype=np.int64),
-                np.asarray(self.translations, dtype=np.float64).reshape(-1, 3),
-                np.asarray(self.quaternions, dtype=np.float64).reshape(-1, 4),
-            )
-        return self._arrays
+        """Views (stamps (M,) int64, translations (M, 3), quaternions (M, 4)), sorted by stamp."""
+        size = self._size
+        return self._stamps[:size], self._translations[:size], self._quaternions[:size]
 
     def at(self, stamps: ArrayLike, tolerance: int, name: str = "transform") -> np.ndarray:
         """Transforms (N, 4, 4) at ``stamps`` [ns].
@@ -291,7 +317,7 @@ class TransformBuffer:
         link = self._links.get(_strip(frame))
         if link is None or link.static:
             return None
-        return link.series.stamps[0], link.series.stamps[-1]
+        return link.series.first, link.series.last
 
     def lookup(self, target_frame: str, source_frame: str, stamp: int | None = None) -> np.ndarray:
         """``T_target_source`` (4×4) at ``stamp`` [ns]; None → each link's latest sample."""
@@ -350,10 +376,10 @@ class TransformBuffer:
             name = f"transform {link.parent} -> {frame}"
             series = link.series
             if link.static:
-                step = np.broadcast_to(series.at([series.stamps[-1]], 0, name), (count, 4, 4))
+                step = np.broadcast_to(series.at([series.last], 0, name), (count, 4, 4))
             else:
                 query = np.array(
-                    [series.stamps[-1] if s is None else int(s) for s in stamps], dtype=np.int64
+                    [series.last if s is None else int(s) for s in stamps], dtype=np.int64
                 )
                 step = series.at(query, self.tolerance, name)
             out = step @ out
@@ -366,7 +392,7 @@ class TransformBuffer:
             if link.static:
                 lines.append(f"{link.parent} -> {child} (static)")
             else:
-                first, last = link.series.stamps[0], link.series.stamps[-1]
+                first, last = link.series.first, link.series.last
                 lines.append(
                     f"{link.parent} -> {child} ({len(link.series)} samples, "
                     f"{first / 1e9:.3f}..{last / 1e9:.3f} s)"
