@@ -42,7 +42,7 @@ class RecordingContents:
                     self._rows[chunk.entity_path][name].append((stamp, value))
         for components in self._rows.values():
             for rows in components.values():
-                rows.sort(key=lambda item: tuple(str(v) for v in item[0].values()))
+                rows.sort(key=_time_key)
 
     @property
     def entities(self) -> list[str]:
@@ -83,6 +83,12 @@ class RecordingContents:
         buffer = np.asarray(self.scalar(entity, "Image:buffer", index), dtype=np.uint8)
         height, width = int(fmt["height"]), int(fmt["width"])
         return buffer.reshape(height, width, -1)
+
+
+def _time_key(item: tuple[dict[str, Any], Any]) -> tuple[int, ...]:
+    """Sort rows by their timelines (in name order); static rows (no time) first."""
+    stamp = item[0]
+    return tuple(-(2**63) if stamp[name] is None else stamp[name] for name in sorted(stamp))
 
 
 def _as_int(column: Any) -> list[int]:
