@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.rosbag1 import Reader as Ros1Reader
 
@@ -113,3 +114,16 @@ def test_header_round_trip() -> None:
             header, "std_msgs/msg/Header"
         )
         assert len(raw) > 0
+
+
+def test_msg_paths_idl(tmp_path: Path) -> None:
+    idl = tmp_path / "Speed.idl"
+    idl.write_text(
+        "module my_msgs {\n  module msg {\n    struct Speed {\n      double value;\n"
+        "      sequence<float> samples;\n    };\n  };\n};\n"
+    )
+    store = get_typestore(2, [idl])
+    assert _field_names(store, "my_msgs/msg/Speed") == ["value", "samples"]
+    msg = store.types["my_msgs/msg/Speed"](value=1.5, samples=np.array([1, 2], np.float32))
+    raw = store.serialize_cdr(msg, "my_msgs/msg/Speed")
+    assert store.deserialize_cdr(raw, "my_msgs/msg/Speed").value == 1.5
