@@ -377,3 +377,22 @@ def test_sqlite3_bag_without_definitions_uses_builtin_and_msg_paths(tmp_path: Pa
         assert list(log.unreadable) == ["/level"]
         assert "cannot be parsed" in log.unreadable["/level"]
         assert log.first_message("/chatter").msg.data == "hi"
+
+
+def test_two_interleaved_iterators_on_one_log(shared_data: Path) -> None:
+    """Replay reads /tf alongside the clouds: two live iterators must not disturb each other."""
+    for name, first, second in (
+        ("ouster_os1_ros1.mcap", "/os1_cloud_node/imu", "/os1_node/lidar_packets"),
+        ("luminar_lidar_odom.bag", "/base_scan", "/luminar_pointcloud"),
+    ):
+        with open_log(shared_data / "real" / name) as log:
+            a, b = log.messages(first), log.messages(second)
+            got_a, got_b = [], []
+            for x, y in zip(a, b, strict=False):  # the first topic is the shorter one
+                got_a.append(x.log_time)
+                got_b.append(y.log_time)
+            got_a += [x.log_time for x in a]
+            got_b += [y.log_time for y in b]
+            assert got_a == [r.log_time for r in log.messages(first)]
+            assert got_b == [r.log_time for r in log.messages(second)]
+            assert len(got_a) == log.topics[first].count

@@ -490,7 +490,11 @@ class LogReader:
 
     def first_message(self, topic: str) -> LogMessage | None:
         """The first decodable message on ``topic``, or None when it has none."""
-        return next(iter(self.messages(topic)), None)
+        stream = self.messages(topic)
+        try:
+            return next(stream, None)
+        finally:
+            stream.close()
 
     def _select(self, topics: str | Iterable[str] | None) -> list[_Channel]:
         every = [c for s in self._sources for c in s.channels]
