@@ -16,6 +16,7 @@ _DEMO_OPTIONS = {
     "rate": "rate",
     "steps": "steps",
     "seed": "seed",
+    "smoother": "smoother",
     "image": "image",
     "resolution": "resolution",
     "min_height": "min_height",
@@ -48,6 +49,12 @@ def _demo_list() -> str:
 )
 @click.option("--steps", type=int, default=None, help="tutorial: number of steps.")
 @click.option("--seed", type=int, default=None, help="tutorial: random seed.")
+@click.option(
+    "--smoother",
+    type=click.Choice(["tutorial", "mean_in_radius"]),
+    default=None,
+    help="tutorial: the demo's weighted mean, or the MeanInRadiusFilter plugin.",
+)
 @click.option(
     "--image",
     type=click.Path(path_type=Path),

@@ -66,6 +66,14 @@ def test_tutorial_rmse_falls_after_filtering(tmp_path):
         assert f"/world/map/layers/{layer}" in contents.entities
 
 
+def test_tutorial_with_the_mean_in_radius_filter_plugin_also_restores():
+    result = tutorial.run(None, steps=2, smoother="mean_in_radius")
+    noisy, filtered = result.figures["rmse_noisy"], result.figures["rmse_filtered"]
+    assert all(f < 0.6 * n for f, n in zip(filtered, noisy, strict=True))
+    region = tutorial.submap_mask(result.grid_map)
+    assert np.isfinite(result.grid_map["elevation_filtered"][region]).all()
+
+
 def test_tutorial_filter_is_the_weighted_mean_in_radius():
     # Brute force over every cell pair against the correlation form.
     rng = np.random.default_rng(0)

@@ -14,6 +14,8 @@ Every step (as in grid_map's tutorial_demo.cpp):
    one correlation with the circle's weight kernel instead of a circle iterator per cell;
 5. ``error`` = |elevation_filtered − elevation| and the RMSE.
 
+``--smoother mean_in_radius`` uses the MeanInRadiusFilter plugin (plain mean) for step 4.
+
 The RMSE is logged per step over the filtered region, for the noisy layer (outliers left out,
 since they are infinite) and for the filtered one, so the plot shows the filter's gain.
 """
@@ -89,8 +91,35 @@ def submap_mask(grid_map: GridMap) -> np.ndarray:
     return mask
 
 
-def step(grid_map: GridMap, t: float, rng: np.random.Generator) -> dict[str, float]:
-    """One tutorial step at time ``t`` on ``grid_map`` (unwrapped start); returns the RMSEs."""
+FILTERS = ("tutorial", "mean_in_radius")
+
+
+def mean_in_radius_plugin(grid_map: GridMap, layer: str, radius: float) -> np.ndarray:
+    """The unweighted mean of the finite cells within ``radius``, by the filter plugin
+    ``gridMapFilters/MeanInRadiusFilter`` run as a one-filter chain."""
+    from gridmap.filters import FilterChain
+
+    chain = FilterChain.from_config(
+        [
+            {
+                "name": "mean_in_radius",
+                "type": "gridMapFilters/MeanInRadiusFilter",
+                "params": {"input_layer": layer, "output_layer": "smoothed", "radius": radius},
+            }
+        ],
+        source="tutorial demo",
+    )
+    return np.asarray(chain.update(grid_map)["smoothed"], dtype=np.float64)
+
+
+def step(
+    grid_map: GridMap, t: float, rng: np.random.Generator, smoother: str = "tutorial"
+) -> dict[str, float]:
+    """One tutorial step at time ``t`` on ``grid_map`` (unwrapped start); returns the RMSEs.
+
+    ``smoother``: ``tutorial`` (the demo's (r − d)²-weighted mean) or ``mean_in_radius`` (the
+    MeanInRadiusFilter plugin's plain mean).
+    """
     x, y = grid_map.cell_positions()
     phase = 3.0 * t + 5.0 * y
     grid_map["elevation"][...] = elevation(x, y, t)
@@ -108,7 +137,10 @@ def step(grid_map: GridMap, t: float, rng: np.random.Generator) -> dict[str, flo
 
     region = submap_mask(grid_map)
     filtered = np.array(noisy, dtype=np.float64)
-    smoothed = weighted_mean_in_radius(noisy, RADIUS, grid_map.resolution)
+    if smoother == "mean_in_radius":
+        smoothed = mean_in_radius_plugin(grid_map, "elevation_noisy", RADIUS)
+    else:
+        smoothed = weighted_mean_in_radius(noisy, RADIUS, grid_map.resolution)
     filtered[region] = smoothed[region]
     grid_map.add("elevation_filtered", filtered)
     truth = grid_map["elevation"].astype(np.float64)
@@ -125,11 +157,20 @@ def step(grid_map: GridMap, t: float, rng: np.random.Generator) -> dict[str, flo
 def run(
     rrd: str | Path | None = None,
     steps: int = 30,
+    *,
     rate: float = 10.0,
     seed: int = 0,
+    smoother: str = "tutorial",
     overwrite: bool = False,
 ) -> DemoResult:
-    """Run ``steps`` tutorial steps at ``rate`` Hz simulated time; record to ``rrd``."""
+    """Run ``steps`` tutorial steps at ``rate`` Hz simulated time; record to ``rrd``.
+
+    ``smoother`` picks the filter: ``tutorial`` or ``mean_in_radius`` (see :func:`step`).
+    """
+    if smoother not in FILTERS:
+        from gridmap.errors import ConfigError
+
+        raise ConfigError(f"unknown smoother {smoother!r}; choose {' or '.join(FILTERS)}")
     rrd = check_output(rrd, overwrite)
     result = DemoResult("tutorial", rrd=rrd)
     grid_map = make_map()
@@ -154,7 +195,7 @@ def run(
     for k in range(max(1, steps)):
         t = k / rate
         grid_map.timestamp = round(t * 1e9)
-        figures = step(grid_map, t, rng)
+        figures = step(grid_map, t, rng, smoother)
         result.figures["rmse_noisy"].append(figures["rmse_noisy"])
         result.figures["rmse_filtered"].append(figures["rmse_filtered"])
         if rec is not None:
@@ -192,6 +233,12 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=30, help="number of steps")
     parser.add_argument("--rate", type=float, default=10.0, help="steps per simulated second")
     parser.add_argument("--seed", type=int, default=0, help="random seed of noise and outliers")
+    parser.add_argument(
+        "--smoother",
+        choices=FILTERS,
+        default="tutorial",
+        help="tutorial: (r − d)²-weighted mean as grid_map's demo; mean_in_radius: the filter",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
