@@ -258,7 +258,8 @@ class PoseTrack:
         """The pose at ``stamp``, or a skip reason (see :data:`SKIP_REASONS`).
 
         Inside the samples: interpolated. Outside, the nearest sample is used when it lies
-        within ``tolerance_ns``; so is a gap whose nearer end is within the tolerance.
+        within ``tolerance_ns``. Across a gap longer than max(1 s, 2·tolerance) only stamps
+        within the tolerance of either end are served.
         """
         if not self._stamps:
             return "no_pose_yet"
@@ -273,10 +274,10 @@ class PoseTrack:
             return "no_pose"
         k = int(np.searchsorted(np.fromiter(stamps, dtype=np.int64), stamp))
         t0, t1 = stamps[k - 1], stamps[k]
-        if t1 - t0 > 2 * tolerance_ns + max(tolerance_ns, _NS // 2):
-            near = min(stamp - t0, t1 - stamp)
-            if near > tolerance_ns:
-                return "out_of_tolerance"
+        # A dropout in the pose stream: interpolate across at most a second (or twice the
+        # tolerance); farther into a longer gap the pose is unknown.
+        if t1 - t0 > max(_NS, 2 * tolerance_ns) and min(stamp - t0, t1 - stamp) > tolerance_ns:
+            return "out_of_tolerance"
         w = (stamp - t0) / (t1 - t0)
         p0, p1 = self._poses[k - 1], self._poses[k]
         pose = np.eye(4)

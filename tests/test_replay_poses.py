@@ -1,0 +1,141 @@
+"""The replay's streaming pose history and TF tree against hand-computed transforms."""
+
+from __future__ import annotations
+
+import io
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from gridmap.replay import FrameTree, PoseTrack, _map_size_for, _nice_up
+from gridmap_cli.replay import ConsoleProgress
+
+S = 1_000_000_000
+
+
+def pose(x: float, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    out = np.eye(4)
+    out[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    out[:2, 3] = (x, y)
+    return out
+
+
+def tf_message(parent: str, child: str, stamp: int, x: float, yaw: float = 0.0):
+    vec = SimpleNamespace(x=x, y=0.0, z=0.0)
+    rot = SimpleNamespace(x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2))
+    header = SimpleNamespace(
+        frame_id=parent, stamp=SimpleNamespace(sec=stamp // S, nanosec=stamp % S)
+    )
+    return SimpleNamespace(
+        transforms=[
+            SimpleNamespace(
+                header=header,
+                child_frame_id=child,
+                transform=SimpleNamespace(translation=vec, rotation=rot),
+            )
+        ]
+    )
+
+
+def test_interpolates_position_linearly_and_yaw_by_slerp():
+    track = PoseTrack()
+    track.add(10 * S, pose(0.0, yaw=0.0), np.eye(6) * 1.0)
+    track.add(10 * S + S // 2, pose(2.0, yaw=np.pi / 2), np.eye(6) * 3.0)
+    found, cov = track.lookup(10 * S + S // 4, tolerance_ns=S // 10)
+    np.testing.assert_allclose(found, pose(1.0, yaw=np.pi / 4), atol=1e-12)
+    np.testing.assert_allclose(cov, np.eye(6) * 2.0)
+
+
+def test_tolerance_at_the_ends_and_the_reasons():
+    track = PoseTrack()
+    assert track.lookup(5 * S, S) == "no_pose_yet"
+    track.add(10 * S, pose(1.0))
+    track.add(11 * S, pose(2.0))
+    np.testing.assert_allclose(track.lookup(10 * S - S // 20, S // 10)[0], pose(1.0))
+    assert track.lookup(9 * S, S // 10) == "no_pose_yet"
+    np.testing.assert_allclose(track.lookup(11 * S + S // 20, S // 10)[0], pose(2.0))
+    assert track.lookup(12 * S, S // 10) == "no_pose"
+
+
+def test_a_long_gap_between_poses_is_out_of_tolerance():
+    track = PoseTrack()
+    track.add(0, pose(0.0))
+    track.add(10 * S, pose(10.0))
+    assert track.lookup(5 * S, S // 10) == "out_of_tolerance"
+    # Near one end of the gap the pose is still trusted (and interpolated).
+    np.testing.assert_allclose(track.lookup(S // 20, S // 10)[0][:3, 3], [0.05, 0, 0])
+    # A gap of up to a second is bridged anywhere.
+    track.add(11 * S, pose(11.0))
+    np.testing.assert_allclose(track.lookup(10 * S + S // 2, S // 10)[0][:3, 3], [10.5, 0, 0])
+
+
+def test_history_is_pruned_so_memory_stays_bounded():
+    track = PoseTrack(keep_ns=2 * S)
+    for k in range(1000):
+        track.add(k * S // 10, pose(k * 0.01))
+    assert len(track) <= 2 * 10 + 2
+    # Out-of-order samples are inserted in order.
+    track.add(99 * S + S // 20, pose(9.905))
+    np.testing.assert_allclose(track.lookup(99 * S + S // 20, 0)[0][0, 3], 9.905)
+
+
+def test_frame_tree_chains_static_and_dynamic_links():
+    tree = FrameTree()
+    tree.add_message(tf_message("base", "camera", 0, 0.5), static=True)
+    tree.add_message(tf_message("odom", "base", 1 * S, 1.0), static=False)
+    tree.add_message(tf_message("odom", "base", 1 * S + 400_000_000, 3.0, yaw=np.pi / 2), False)
+    assert tree.chain("camera") == ["camera", "base", "odom"]
+    assert tree.static_root("camera") == "base"
+    camera_in_odom = tree.lookup("odom", "camera", 1 * S + 200_000_000, S // 10)
+    # base at x = 2 with yaw 45°, camera 0.5 m ahead of the base along its x axis.
+    expected = pose(2.0, yaw=np.pi / 4) @ pose(0.5)
+    np.testing.assert_allclose(camera_in_odom, expected, atol=1e-12)
+    odom_in_camera = tree.lookup("camera", "odom", 1 * S + 200_000_000, S // 10)
+    np.testing.assert_allclose(odom_in_camera, np.linalg.inv(expected), atol=1e-12)
+    assert tree.lookup("odom", "camera", 10 * S, S // 10) == "no_pose"
+    assert tree.lookup("odom", "lidar", 2 * S, S // 10) == "no_sensor_tf"
+
+
+def test_nice_sizes():
+    assert [_nice_up(v) for v in (0.013, 0.02, 0.021, 3.6, 7.0, 160.0)] == [
+        0.02,
+        0.02,
+        0.05,
+        5.0,
+        10.0,
+        200.0,
+    ]
+
+
+def test_map_size_from_a_cloud():
+    from gridmap.io.pointcloud2 import array_to_pointcloud2
+    from gridmap.io.typestore import get_typestore
+
+    rng = np.random.default_rng(0)
+    directions = rng.normal(size=(2000, 3))
+    points = directions / np.linalg.norm(directions, axis=1, keepdims=True) * 4.0
+    msg = array_to_pointcloud2(get_typestore(2), points.astype(np.float32))
+    length, resolution, reach = _map_size_for(msg)
+    assert reach == pytest.approx(4.0, rel=1e-5)
+    assert (length, resolution) == (10.0, 0.05)  # 2 x 4 m -> 10 m; 10 / 300 -> 0.05
+
+
+def test_progress_bar_on_a_terminal_and_lines_in_ci():
+    stream = io.StringIO()
+    bar = ConsoleProgress(stream, interactive=True)
+    bar.start(10)
+    for k in range(1, 11):
+        bar.update(k)
+    bar.finish()
+    text = stream.getvalue()
+    assert "\r[" in text and "10/10 frames" in text and "frames/s" in text and "ETA" in text
+    stream = io.StringIO()
+    lines = ConsoleProgress(stream, interactive=False)
+    lines.start(100)
+    for k in range(1, 101):
+        lines.update(k)
+    out = stream.getvalue().splitlines()
+    assert "\r" not in stream.getvalue()
+    assert 10 <= len(out) <= 12  # about one line per tenth
+    assert out[-1].startswith("replay: 100/100 frames")
