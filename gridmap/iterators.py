@@ -339,7 +339,9 @@ class SubmapIterator(_SubmapRegion):
     """The cells of a rectangular submap, row by row in unwrapped order.
 
     ``start_index`` is the buffer index of the submap's max-x/max-y corner cell and ``size``
-    its number of cells; the submap must lie within the map (ValueError otherwise).
+    its number of cells. As in grid_map, a submap reaching past the map's last unwrapped row or
+    column continues at the first one (so the regions ``GridMap.move`` returns can be walked);
+    ValueError for a start index outside the map or a size larger than the map.
     """
 
     def __init__(self, grid_map: GridMap, start_index: ArrayLike, size: ArrayLike) -> None:
@@ -352,15 +354,23 @@ class SubmapIterator(_SubmapRegion):
                 f"start_index {buffer_start.tolist()} is outside the map of size "
                 f"{geometry.size.tolist()}"
             )
-        if np.any(submap_size < 0):
-            raise ValueError(f"size must not be negative, got {submap_size.tolist()}")
-        self._start = geometry.to_unwrapped(buffer_start)
-        if np.any(self._start + submap_size > geometry.size):
+        if np.any(submap_size < 0) or np.any(submap_size > geometry.size):
             raise ValueError(
-                f"submap of size {submap_size.tolist()} at start_index {buffer_start.tolist()} "
-                f"reaches beyond the map of size {geometry.size.tolist()}"
+                f"size must be between 0 and the map size {geometry.size.tolist()}, "
+                f"got {submap_size.tolist()}"
             )
+        self._start = geometry.to_unwrapped(buffer_start)
         self._size = submap_size
+
+    def _compute_indices(self) -> NDArray[np.intp]:
+        ni, nj = (int(v) for v in self._size)
+        n0, n1 = (int(v) for v in self._geometry.size)
+        rows = (np.arange(ni) + self._start[0]) % n0
+        cols = (np.arange(nj) + self._start[1]) % n1
+        unwrapped = np.empty((ni * nj, 2), dtype=np.intp)
+        unwrapped[:, 0] = np.repeat(rows, nj)
+        unwrapped[:, 1] = np.tile(cols, ni)
+        return self._geometry.to_buffer(unwrapped)
 
     @classmethod
     def from_buffer_region(cls, grid_map: GridMap, region: BufferRegion) -> SubmapIterator:

@@ -91,13 +91,31 @@ def test_submap_iterator_row_by_row_in_unwrapped_order() -> None:
     assert list(SubmapIterator(m, (0, 0), (0, 2))) == []
 
 
+def test_submap_past_the_last_row_continues_at_the_first() -> None:
+    m = make_map((0.4, 0.3), 0.1)  # 4 × 3
+    # as grid_map: unwrapped rows 3, 0 — e.g. a full-width region returned by move()
+    assert list(SubmapIterator(m, (3, 1), (2, 3))) == [
+        (3, 1), (3, 2), (3, 0), (0, 1), (0, 2), (0, 0),
+    ]  # fmt: skip
+    m.move((0.1, 0.1))  # start index (3, 2); clears one row and one column
+    regions = m.move((0.25, 0.2))
+    assert regions
+    for region in regions:
+        it = SubmapIterator.from_buffer_region(m, region)
+        assert len(it) == int(np.prod(region.size))
+        expected = np.zeros(tuple(m.size), dtype=bool)
+        expected[region.slices()] = True
+        np.testing.assert_array_equal(it.mask(), expected)
+        check_consistent(it, m)
+
+
 def test_submap_bad_input() -> None:
     m = make_map((0.4, 0.4), 0.1)
     with pytest.raises(ValueError, match="outside the map"):
         SubmapIterator(m, (4, 0), (1, 1))
-    with pytest.raises(ValueError, match="beyond the map"):
-        SubmapIterator(m, (2, 2), (3, 1))
-    with pytest.raises(ValueError, match="negative"):
+    with pytest.raises(ValueError, match="size must be between"):
+        SubmapIterator(m, (2, 2), (5, 1))
+    with pytest.raises(ValueError, match="size must be between"):
         SubmapIterator(m, (0, 0), (-1, 1))
     with pytest.raises(ValueError, match="no geometry"):
         SubmapIterator(GridMap(), (0, 0), (1, 1))
@@ -406,10 +424,10 @@ def test_submap_iterator_equals_brute_force(data) -> None:
     m = data.draw(maps())
     n0, n1 = (int(v) for v in m.size)
     u0, u1 = data.draw(st.integers(0, n0 - 1)), data.draw(st.integers(0, n1 - 1))
-    s0, s1 = data.draw(st.integers(0, n0 - u0)), data.draw(st.integers(0, n1 - u1))
+    s0, s1 = data.draw(st.integers(0, n0)), data.draw(st.integers(0, n1))
     start = tuple(int(v) for v in (np.array((u0, u1)) + m.start_index) % m.size)
     it = SubmapIterator(m, start, (s0, s1))
-    expected = [
+    expected = [  # past the last unwrapped row/column the submap continues at the first
         tuple(int(v) for v in (np.array((u0 + a, u1 + b)) + m.start_index) % m.size)
         for a in range(s0)
         for b in range(s1)
