@@ -72,10 +72,15 @@ def _finite_pair(value: ArrayLike, name: str) -> NDArray[np.float64]:
 
 
 def _int_pair(value: ArrayLike, name: str) -> NDArray[np.intp]:
-    arr = np.asarray(value).reshape(-1)
-    if arr.shape != (2,) or not (
-        np.issubdtype(arr.dtype, np.integer) or np.all(np.mod(arr, 1) == 0)
-    ):
+    try:
+        arr = np.asarray(value).reshape(-1)
+        whole = arr.shape == (2,) and (
+            np.issubdtype(arr.dtype, np.integer)
+            or bool(np.all(np.isfinite(arr)) and np.all(np.mod(arr, 1) == 0))
+        )
+    except (TypeError, ValueError):
+        whole = False
+    if not whole:
         raise ValueError(f"{name} must be a pair of integers, got {value!r}")
     return arr.astype(np.intp)
 

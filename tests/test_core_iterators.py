@@ -119,6 +119,9 @@ def test_submap_bad_input() -> None:
         SubmapIterator(m, (0, 0), (-1, 1))
     with pytest.raises(ValueError, match="no geometry"):
         SubmapIterator(GridMap(), (0, 0), (1, 1))
+    for bad in [("a", "b"), (1.5, 2), (float("nan"), 1), None, (1, 2, 3)]:
+        with pytest.raises(ValueError, match="start_index must be a pair of integers"):
+            SubmapIterator(m, bad, (1, 1))
 
 
 # ------------------------------------------------------------------------- circle
