@@ -65,12 +65,14 @@ def raster_normals(height: np.ndarray, resolution: float, axis: np.ndarray) -> n
     with np.errstate(invalid="ignore"):
         gx, ok_x = one_axis(top, bottom)
         gy, ok_y = one_axis(left, right)
-    vector = np.stack([gx, gy, np.ones_like(gx)], axis=-1)
-    vector /= np.linalg.norm(vector, axis=-1, keepdims=True)
-    flip = vector @ axis < 0.0
-    vector[flip] = -vector[flip]
-    vector[~(ok_x & ok_y)] = np.nan
-    out[1:-1, 1:-1] = vector
+    inverse_norm = 1.0 / np.sqrt(gx * gx + gy * gy + 1.0)
+    components = [gx * inverse_norm, gy * inverse_norm, inverse_norm]
+    flip = components[0] * axis[0] + components[1] * axis[1] + components[2] * axis[2] < 0.0
+    invalid = ~(ok_x & ok_y)
+    for k, component in enumerate(components):
+        oriented = np.where(flip, -component, component)
+        oriented[invalid] = np.nan
+        out[1:-1, 1:-1, k] = oriented
     return out
 
 

@@ -217,15 +217,27 @@ def unpack_colors(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 def smallest_eigenpairs(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues (N, 3) ascending and the eigenvector (N, 3) of the smallest one, for a stack
-    of symmetric 3x3 matrices.
+    of symmetric 3x3 matrices (N, 3, 3)."""
+    return _smallest_eigenpairs(
+        tuple(
+            np.ascontiguousarray(cov[:, a, b])
+            for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+        )
+    )
+
+
+def _smallest_eigenpairs(
+    entries: tuple[np.ndarray, ...],
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`smallest_eigenpairs` on the six distinct entries (a00, a01, a02, a11, a12, a22),
+    each a contiguous (N,) array.
 
     Closed form (trigonometric eigenvalues, eigenvector as the largest cross product of two
-    rows of A - λI), about ten times faster than ``np.linalg.eigh`` on many small matrices;
+    rows of A - λI), a few times faster than ``np.linalg.eigh`` on many small matrices;
     matrices where the closed form is ill-conditioned (repeated smallest eigenvalue) fall back
     to ``eigh``.
     """
-    a00, a01, a02 = cov[:, 0, 0], cov[:, 0, 1], cov[:, 0, 2]
-    a11, a12, a22 = cov[:, 1, 1], cov[:, 1, 2], cov[:, 2, 2]
+    a00, a01, a02, a11, a12, a22 = entries
     q = (a00 + a11 + a22) / 3.0
     p1 = a01 * a01 + a02 * a02 + a12 * a12
     p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1
@@ -267,7 +279,8 @@ def smallest_eigenpairs(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         norm = np.sqrt(best_length)
         vector = np.stack([best[0] / norm, best[1] / norm, best[2] / norm], axis=1)
     if shaky.any():
-        w, v = np.linalg.eigh(cov[shaky])
+        entries = [e[shaky] for e in (a00, a01, a02, a01, a11, a12, a02, a12, a22)]
+        w, v = np.linalg.eigh(np.stack(entries, axis=1).reshape(-1, 3, 3))
         eigenvalues[shaky] = w
         vector[shaky] = v[:, :, 0]
     return eigenvalues, vector
@@ -310,13 +323,12 @@ def local_planes(
         cyy = moment(w * y * y) / n - my * my
         cyz = moment(y * z) / n - my * mz
         czz = moment(z * z) / n - mz * mz
-    cov = np.empty((rows.size, 3, 3))
-    cov[:, 0, 0], cov[:, 0, 1], cov[:, 0, 2] = cxx, cxy, cxz
-    cov[:, 1, 0], cov[:, 1, 1], cov[:, 1, 2] = cxy, cyy, cyz
-    cov[:, 2, 0], cov[:, 2, 1], cov[:, 2, 2] = cxz, cyz, czz
     usable = count >= 3
     eigenvalues = np.full((rows.size, 3), np.nan)
     normal = np.full((rows.size, 3), np.nan)
-    if usable.any():
-        eigenvalues[usable], normal[usable] = smallest_eigenpairs(cov[usable])
+    if usable.all():
+        eigenvalues, normal = _smallest_eigenpairs((cxx, cxy, cxz, cyy, cyz, czz))
+    elif usable.any():
+        entries = tuple(c[usable] for c in (cxx, cxy, cxz, cyy, cyz, czz))
+        eigenvalues[usable], normal[usable] = _smallest_eigenpairs(entries)
     return count, eigenvalues, normal
