@@ -576,3 +576,37 @@ def test_spiral_equals_reference_loop(data) -> None:
     it = SpiralIterator(m, c, radius)
     assert list(it) == reference_spiral(m, c, radius)
     check_consistent(it, m)
+
+
+# ------------------------------------------------------------------------- grid_map's own tests
+
+
+def test_values_from_grid_map_unit_tests() -> None:
+    """Expected cells from grid_map_core's LineIterator/Ellipse/Spiral/SubmapIterator tests."""
+    m = make_map((8.0, 5.0), 1.0)
+    assert list(LineIterator(m, (2.0, 2.0), (0.0, 0.0))) == [(2, 0), (3, 1), (4, 2)]
+    end_outside = list(LineIterator(m, (0.0, 0.0), (9.0, 6.0)))
+    assert end_outside[:3] == [(4, 2), (3, 1), (2, 1)] and len(end_outside) == 5
+    both_outside = list(LineIterator(m, (-7.0, -9.0), (8.0, 8.0)))
+    assert both_outside[:3] == [(5, 4), (4, 3), (3, 2)] and len(both_outside) == 5
+    with pytest.raises(ValueError):
+        LineIterator(m, (-8.0, 8.0), (8.0, 8.0))
+    ellipse = list(EllipseIterator(m, (0.0, 0.0), (8.0, 1.0)))
+    assert ellipse == [(i, 2) for i in range(8)]
+    spiral = list(SpiralIterator(m, (8.0, 0.0), 5.0))
+    assert spiral and m.is_inside(m.get_position(spiral[0]))
+
+    moved = make_map((7.0, 5.0), 1.0)
+    moved.move((2.0, 2.0))
+    for end, count in (((2.0, 2.0), 3), ((8.0, 8.0), 5)):
+        positions = [moved.get_position(c) for c in LineIterator(moved, (0.0, 0.0), end)]
+        np.testing.assert_array_equal(positions, [(k, k) for k in range(count)])
+
+    sub = make_map((8.1, 5.1), 1.0)  # 8 × 5
+    assert list(SubmapIterator(sub, (3, 1), (3, 2))) == [
+        (3, 1), (3, 2), (4, 1), (4, 2), (5, 1), (5, 2),
+    ]  # fmt: skip
+    sub.move((-3.0, -2.0))  # start index (3, 2)
+    assert list(SubmapIterator(sub, (6, 3), (2, 4))) == [
+        (6, 3), (6, 4), (6, 0), (6, 1), (7, 3), (7, 4), (7, 0), (7, 1),
+    ]  # fmt: skip
