@@ -179,7 +179,8 @@ def test_pose_transform_and_trajectory_round_trip(tmp_path):
     mat = np.asarray(contents.array("world/robot", "Transform3D:mat3x3")[0]).reshape(3, 3)
     # Rerun stores 3x3 matrices column-major.
     np.testing.assert_allclose(mat.T, transform[:3, :3], atol=1e-6)
-    assert contents.scalar("world/robot/sensor", "Transform3D:child_frame") == "camera"
+    assert contents.scalar("world/robot/sensor", "tf_child_frame") == "camera"
+    assert contents.scalar("world/robot/sensor", "tf_parent_frame") == "base"
     np.testing.assert_allclose(contents.array("world/trajectory", "LineStrips3D:strips")[0], path)
     assert "/world/robot/body" in contents.entities
 

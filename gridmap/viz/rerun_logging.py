@@ -318,17 +318,21 @@ def log_transform(
     """Log a rigid transform (child → parent, i.e. the child's pose in the parent) as
     rr.Transform3D at ``entity_path``; entities below it are drawn in the child frame.
 
-    ``parent_frame``/``child_frame`` record TF frame names alongside (Rerun's named frames).
+    ``parent_frame``/``child_frame`` (TF names) are attached as AnyValues ``tf_parent_frame`` /
+    ``tf_child_frame``. They are deliberately not Transform3D's own frame fields: in Rerun 0.41
+    those switch the entity to named-frame resolution, and the entity-path hierarchy the rest
+    of the recording relies on would no longer place the entities below.
     """
     translation, rotation = _split_transform(transform_4x4)
-    kwargs: dict[str, Any] = {}
-    if parent_frame is not None:
-        kwargs["parent_frame"] = parent_frame
-    if child_frame is not None:
-        kwargs["child_frame"] = child_frame
+    extra: list[Any] = []
+    names = {"tf_parent_frame": parent_frame, "tf_child_frame": child_frame}
+    names = {key: value for key, value in names.items() if value is not None}
+    if names:
+        extra.append(rr.AnyValues(**names))
     rec.log(
         entity_path,
-        rr.Transform3D(translation=translation, mat3x3=rotation, **kwargs),
+        rr.Transform3D(translation=translation, mat3x3=rotation),
+        *extra,
         static=static,
     )
 
