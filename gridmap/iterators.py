@@ -246,6 +246,13 @@ class _CellIterator:
     def __len__(self) -> int:
         return int(self.indices().shape[0])
 
+    def __repr__(self) -> str:
+        g = self._geometry
+        return (
+            f"{type(self).__name__}(map size {g.size.tolist()}, "
+            f"start index {g.start.tolist()}, {len(self)} cells)"
+        )
+
 
 class _SubmapRegion(_CellIterator):
     """A region walked over its bounding submap (unwrapped ``_start``, ``_size``)."""
@@ -527,6 +534,7 @@ class PolygonIterator(_SubmapRegion):
         crossing = (xj_e - xi_e) * (py[col] - yi_e) / (yj_e - yi_e) + xi_e
         # Rows whose x is < crossing count this edge: all rows from the first with px < X on.
         first_row = ni - np.searchsorted(px[::-1], crossing, side="left")
+        first_row[np.isnan(crossing)] = ni  # x < NaN is false: no cell counts that edge
         toggles = np.zeros((ni + 1, nj), dtype=np.uint8)
         np.add.at(toggles, (first_row, col), 1)
         toggles &= 1
