@@ -68,11 +68,13 @@ def test_mesh_vertices_are_the_finite_cells_at_their_elevation(tmp_path):
     assert triangles.max() < len(vertices)
     # Coloured by variance: the vertex colour follows the variance ordering (turbo is monotone
     # in neither channel, so compare against the colour map directly).
-    from gridmap.viz.colormaps import apply_colormap, finite_range
+    from gridmap.viz.colormaps import apply_colormap
 
     colors = np.asarray(contents.values("world/map/mesh", "Mesh3D:vertex_colors")[-1])
     expected = apply_colormap(
-        m["variance"][indices[:, 0], indices[:, 1]], "turbo", finite_range(m["variance"])
+        m["variance"][indices[:, 0], indices[:, 1]],
+        "turbo",
+        tuple(np.percentile(m["variance"], [1, 99])),
     )
     packed = (
         expected[:, 0].astype(np.uint32) << 24
@@ -92,8 +94,13 @@ def test_layer_images_are_top_down_with_nan_transparent(tmp_path):
     assert image.shape == (*m.size, 4)
     np.testing.assert_array_equal(image[..., 3] == 255, np.isfinite(m.get_unwrapped("elevation")))
     # Row 0 is the +x edge: its alpha pattern is the unwrapped first row.
+    # default colour range: the 1st and 99th percentile of the finite values
+    finite = m["elevation"][np.isfinite(m["elevation"])]
     assert contents.scalar("world/map/layers/elevation", "value_min") == pytest.approx(
-        float(np.nanmin(np.where(np.isinf(m["elevation"]), np.nan, m["elevation"])))
+        float(np.percentile(finite, 1))
+    )
+    assert contents.scalar("world/map/layers/elevation", "value_max") == pytest.approx(
+        float(np.percentile(finite, 99))
     )
     assert "/world/map/layers/variance" in contents.entities
     assert contents.values("world/map", "size")[-1] == list(m.size)

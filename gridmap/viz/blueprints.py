@@ -43,6 +43,19 @@ def layer_views(map_path: str, layers: Sequence[str]) -> list[rrb.Spatial2DView]
     ]
 
 
+#: replay's per-frame scalars split into two plots (counts and milliseconds differ by 10³):
+#: view name -> entity filter lines. Anything else under the stats root goes to the timings.
+REPLAY_STATS_VIEWS: dict[str, list[str]] = {
+    "point counts": ["+ {stats}/points_in", "+ {stats}/points_kept", "+ {stats}/points/**"],
+    "timings (ms)": [
+        "+ {stats}/**",
+        "- {stats}/points_in",
+        "- {stats}/points_kept",
+        "- {stats}/points/**",
+    ],
+}
+
+
 def replay_blueprint(
     map_paths: Sequence[str] = ("world/elevation_map", "world/elevation_map_raw"),
     layers: Sequence[str] = ("elevation", "variance", "upper_bound", "lower_bound"),
@@ -50,25 +63,41 @@ def replay_blueprint(
     timeline: str = "log_time",
     eye: tuple[Sequence[float], Sequence[float]] | None = None,
 ) -> rrb.Blueprint:
-    """Layout for `gridmap replay`: big 3-D view of map, cloud and robot; layer images of the
-    first map in tabs; the per-frame timings and counts (under ``stats_path``, None: no plot)
-    as a time series; panels collapsed; the time panel on ``timeline``.
+    """Layout for `gridmap replay`: a 3-D view per map in tabs (the first map with cloud, robot
+    and trajectory; each map hides the others so they do not overlap), the first map's layer
+    images in tabs, the per-frame point counts and timings under ``stats_path`` (None: no
+    plots) as two time series; panels collapsed; the time panel on ``timeline``.
     """
+    views_3d = [
+        map_3d_view(
+            "world",
+            "3-D: " + path.rsplit("/", 1)[-1],
+            eye,
+            [f"{path}/layers", *(other for other in map_paths if other != path)],
+        )
+        for path in map_paths
+    ] or [map_3d_view("world", "3-D", eye)]
+    view_3d: rrb.Container | rrb.View = views_3d[0] if len(views_3d) == 1 else rrb.Tabs(*views_3d)
     tabs = layer_views(map_paths[0], layers) if map_paths else []
     right: list[rrb.Container | rrb.View] = []
+    shares: list[float] = []
     if tabs:
         right.append(rrb.Tabs(*tabs, name="layers"))
+        shares.append(3.0)
     if stats_path is not None:
-        right.append(rrb.TimeSeriesView(origin=stats_path, name="timings and counts"))
-    view_3d = map_3d_view(
-        "world", "map, cloud and robot", eye, [f"{path}/layers" for path in map_paths]
-    )
+        for name, lines in REPLAY_STATS_VIEWS.items():
+            right.append(
+                rrb.TimeSeriesView(
+                    origin=stats_path,
+                    contents=[line.format(stats=stats_path) for line in lines],
+                    name=name,
+                )
+            )
+            shares.append(1.5)
     layout: rrb.Container | rrb.View = view_3d
     if right:
         layout = rrb.Horizontal(
-            view_3d,
-            rrb.Vertical(*right, row_shares=[3, 2] if len(right) == 2 else None),
-            column_shares=[3, 2],
+            view_3d, rrb.Vertical(*right, row_shares=shares), column_shares=[3, 2]
         )
     return rrb.Blueprint(
         layout,

@@ -86,6 +86,20 @@ def finite_range(values: np.ndarray) -> tuple[float, float]:
     return low, high
 
 
+def robust_range(
+    values: np.ndarray, low_percentile: float = 1.0, high_percentile: float = 99.0
+) -> tuple[float, float]:
+    """(low, high) percentiles of the finite values, so a few outliers (a deep gap, spikes) do
+    not squeeze every other value into one colour; (0, 1) without finite values."""
+    finite = np.asarray(values)[np.isfinite(values)]
+    if finite.size == 0:
+        return 0.0, 1.0
+    low, high = (float(v) for v in np.percentile(finite, [low_percentile, high_percentile]))
+    if high <= low:
+        return finite_range(finite)
+    return low, high
+
+
 def normalize(values: np.ndarray, value_range: tuple[float, float] | None = None) -> np.ndarray:
     """Values mapped linearly to [0, 1] (clipped) by ``value_range`` (default: finite range)."""
     low, high = finite_range(values) if value_range is None else value_range

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from gridmap.viz.colormaps import apply_colormap, finite_range, unpack_rgb
+from gridmap.viz.colormaps import apply_colormap, robust_range, unpack_rgb
 from gridmap.viz.geometry import (
     check_layer,
     height_field_mesh,
@@ -134,7 +134,8 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
     """Log a grid map as a height-field mesh, its border and each layer as a 2-D image.
 
     ``height_layer`` gives z; ``color_layer`` (default: the height layer) colours the vertices
-    through ``colormap`` over ``value_range`` (default: the layer's finite range) — or directly
+    through ``colormap`` over ``value_range`` (default: the 1st–99th percentile of the layer's
+    finite values, so outliers do not flatten the colours) — or directly
     when it is a packed colour layer such as ``color``. ``layers`` selects the layers logged as
     images (default: all), ``layer_ranges`` fixes their colour-map ranges. Cells whose height is
     NaN are left out of the mesh. Returns the number of mesh vertices logged.
@@ -216,7 +217,10 @@ def log_height_field(  # noqa: PLR0917 - same order as log_grid_map
         rec.log(entity_path, rr.Clear(recursive=False))
         return 0
     color_layer = height_layer if color_layer is None else color_layer
-    color_values = unwrapped_layer(grid_map, color_layer)[mesh.cells[:, 0], mesh.cells[:, 1]]
+    color_layer_values = unwrapped_layer(grid_map, color_layer)
+    if value_range is None and not is_packed_color_layer(color_layer):
+        value_range = robust_range(color_layer_values)
+    color_values = color_layer_values[mesh.cells[:, 0], mesh.cells[:, 1]]
     colors = layer_colors(color_values, color_layer, colormap, value_range)
     colors[colors[:, 3] == 0] = (128, 128, 128, 255)  # height known, colour unknown: grey
     rec.log(
@@ -243,10 +247,11 @@ def log_layer_image(
     """Log one layer as an RGBA rr.Image, top-down with +x up and +y left (ROS convention).
 
     Pixel (row, col) is the cell at unwrapped index (row, col); NaN cells are transparent.
-    The colour-map range is logged next to it as AnyValues (``value_min``/``value_max``).
+    The colour-map range (default: 1st–99th percentile of the finite values) is logged next to
+    it as AnyValues (``value_min``/``value_max``).
     """
     values = unwrapped_layer(grid_map, layer)
-    low, high = finite_range(values) if value_range is None else value_range
+    low, high = robust_range(values) if value_range is None else value_range
     rgba = layer_colors(values, layer, colormap, (low, high))
     rec.log(entity_path, rr.Image(rgba), rr.AnyValues(value_min=low, value_max=high))
 
@@ -276,7 +281,8 @@ def log_point_cloud(
         keep[kept[np.linspace(0, len(kept) - 1, max_points).astype(np.int64)]] = True
     points = xyz[keep]
     if colors is None:
-        rgba = apply_colormap(points[:, 2], colormap, value_range)
+        z_range = robust_range(points[:, 2]) if value_range is None else value_range
+        rgba = apply_colormap(points[:, 2], colormap, z_range)
     else:
         rgba = _as_rgba(np.asarray(colors), len(xyz))[keep]
     rec.log(entity_path, rr.Points3D(points, colors=rgba, radii=radius))
