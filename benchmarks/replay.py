@@ -1,0 +1,117 @@
+"""Replay throughput on a simulated 640×480 @ 30 Hz depth-camera log (one core).
+
+Usage: python benchmarks/replay.py [--duration 10] [--repeats 3] [--cache DIR] [--outputs]
+
+The log is simulated once and cached (it is large: ~3.7 MB per frame). Each configuration is
+replayed ``repeats`` times; the table shows the median wall time, frames/s, the multiple of real
+time (log seconds per wall second) and each stage's share. The reference rows measured in the
+same run are "read only" (decoding every message of the log, no mapping: the floor any replay
+pays) and real time itself (1×). The target is ≥ 3× real time for the mapping run.
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core: keep BLAS / OpenMP pools from using the other one.
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "sample_logs" / "mapping.yaml"
+
+
+def make_log(folder: Path, duration: float) -> Path:
+    """The cached 640×480 @ 30 Hz walk (ROS 2 MCAP), simulated when missing."""
+    from gridmap.simulation.log import SimulationConfig, write_simulated_log
+
+    path = folder / f"walk_640x480_30hz_{duration:g}s"
+    if (path / "metadata.yaml").is_file():
+        return path
+    config = SimulationConfig(
+        width=640, height=480, rate=30.0, duration=duration, pose_rate=100.0, march_step=0.04
+    )
+    t0 = time.perf_counter()
+    write_simulated_log(path, config, fmt="mcap", overwrite=True)
+    print(f"simulated {path.name} in {time.perf_counter() - t0:.1f} s")
+    return path
+
+
+def read_only(log: Path) -> tuple[float, int]:
+    """Decode every message of the log (clouds to numpy too): the reading floor."""
+    from gridmap.io.pointcloud2 import pointcloud2_to_array
+    from gridmap.io.reader import open_log
+
+    t0 = time.perf_counter()
+    frames = 0
+    with open_log(log) as reader:
+        for message in reader.messages():
+            if message.topic == "/camera/depth/points":
+                pointcloud2_to_array(message.msg)
+                frames += 1
+    return time.perf_counter() - t0, frames
+
+
+def run(log: Path, out: Path, outputs: str) -> object:
+    from gridmap.replay import replay
+
+    kwargs: dict = {"log": log, "config": CONFIG, "overwrite": True, "fuse_rate": 1.0}
+    if "bag" in outputs:
+        kwargs["bag"] = out / "maps.bag"
+    if "rrd" in outputs:
+        kwargs["rrd"] = out / "replay.rrd"
+    return replay(**kwargs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=10.0, help="log length [s]")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "gridmap_bench")
+    parser.add_argument("--outputs", action="store_true", help="also time --bag and --rrd runs")
+    args = parser.parse_args()
+    args.cache.mkdir(parents=True, exist_ok=True)
+    log = make_log(args.cache, args.duration)
+    out = args.cache / "out"
+    out.mkdir(exist_ok=True)
+
+    rows = []
+    reads = [read_only(log) for _ in range(args.repeats)]
+    read_time = statistics.median(r[0] for r in reads)
+    frames = reads[0][1]
+    rows.append(("read only (reference)", read_time, frames, args.duration, {}))
+    configs = ["map only"] + (["map + bag", "map + rrd"] if args.outputs else [])
+    for name in configs:
+        summaries = [run(log, out, name) for _ in range(args.repeats)]
+        walls = [s.wall_seconds for s in summaries]
+        median = statistics.median(walls)
+        best = summaries[walls.index(median)]
+        rows.append((name, median, best.frames_used, best.log_seconds, best.stage_seconds))
+
+    print(
+        f"\nlog: {log.name}, {frames} frames of 307,200 points, {args.duration:g} s; "
+        f"median of {args.repeats}"
+    )
+    print(f"{'run':24} {'wall [s]':>9} {'frames/s':>9} {'× real time':>12}  stage shares")
+    for name, wall, n, log_seconds, stages in rows:
+        total = sum(stages.values()) or 1.0
+        shares = ", ".join(
+            f"{stage} {100 * secs / total:.0f}%"
+            for stage, secs in sorted(stages.items(), key=lambda kv: -kv[1])
+            if secs / total >= 0.005
+        )
+        print(f"{name:24} {wall:9.2f} {n / wall:9.1f} {log_seconds / wall:12.2f}  {shares}")
+    print(
+        f"{'real time (reference)':24} {args.duration:9.2f} {frames / args.duration:9.1f} "
+        f"{1.0:12.2f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
