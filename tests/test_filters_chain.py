@@ -328,3 +328,112 @@ def test_cli_reports_bad_chain_in_one_line(tmp_path):
     assert result.exit_code == 1
     assert "Traceback" not in result.output
     assert "unknown parameter 'raduis'" in result.output
+
+
+# ---------------------------------------------------------------------------------------
+# more error paths
+
+
+def test_missing_layer_message_names_the_parameter(tmp_path):
+    text = """
+    grid_map_filters:
+      - name: smooth
+        type: MeanInRadiusFilter
+        params: {input_layer: elevation_raw, output_layer: s, radius: 0.1}
+    """
+    with pytest.raises(
+        FilterError,
+        match=r"'smooth'.*parameter 'input_layer': input layer "
+        r"'elevation_raw' is not in the map; did you mean 'elevation'",
+    ):
+        FilterChain.from_yaml(write(tmp_path, text)).update(terrain())
+    normals = """
+    grid_map_filters:
+      - name: colours
+        type: NormalColorMapFilter
+        params: {input_layers_prefix: normal_, output_layer: c}
+    """
+    with pytest.raises(
+        FilterError,
+        match=r"parameter 'input_layers_prefix': input layer "
+        r"'normal_x'",
+    ):
+        FilterChain.from_yaml(write(tmp_path, normals, "n.yaml")).update(terrain())
+
+
+def test_layers_made_by_earlier_filters_count_and_deleted_ones_do_not(tmp_path):
+    text = """
+    grid_map_filters:
+      - {name: copy, type: DuplicationFilter, params: {input_layer: elevation, output_layer: e2}}
+      - {name: drop, type: DeletionFilter, params: {layers: [elevation]}}
+      - {name: use, type: MathExpressionFilter, params: {expression: "e2 + elevation",
+                                                         output_layer: o}}
+    """
+    chain = FilterChain.from_yaml(write(tmp_path, text))
+    with pytest.raises(
+        FilterError,
+        match=r"'use'.*parameter 'expression': input layer "
+        r"'elevation'",
+    ):
+        chain.update(terrain())
+    fixed = FilterChain.from_yaml(
+        write(tmp_path, text.replace("e2 + elevation", "e2 * 2"), "ok.yaml")
+    )
+    assert fixed.check_layers(["elevation"]) == ["e2", "o"]
+    out = fixed.update(terrain())
+    assert out.layers == ["e2", "o"]
+
+
+@pytest.fixture
+def fake_entry_points(monkeypatch):
+    """Extra entry points through a monkeypatched importlib.metadata.entry_points."""
+    from importlib import metadata
+
+    real = metadata.entry_points
+
+    def install(*extra: tuple[str, str]):
+        def entry_points(**kwargs):
+            found = list(real(**kwargs))
+            if kwargs.get("group") == "gridmap.filters":
+                found += [metadata.EntryPoint(n, v, "gridmap.filters") for n, v in extra]
+            return found
+
+        monkeypatch.setattr(metadata, "entry_points", entry_points)
+
+    return install
+
+
+def test_broken_and_foreign_plugins_are_reported(fake_entry_points):
+    fake_entry_points(
+        ("BrokenFilter", "no_such_module_xyz:BrokenFilter"),
+        ("NotAFilter", "math:sqrt"),
+        ("MeanInRadiusFilter", "math:sqrt"),
+    )  # a duplicate name: first one wins
+    with pytest.raises(
+        FilterError,
+        match=r"'BrokenFilter'.*cannot be loaded: "
+        r"ModuleNotFoundError",
+    ):
+        load_filter_class("BrokenFilter")
+    with pytest.raises(FilterError, match=r"not a gridmap\.filters\.Filter subclass"):
+        load_filter_class("NotAFilter")
+    assert load_filter_class("MeanInRadiusFilter").__module__ == "gridmap_plugins.radius"
+    result = CliRunner().invoke(_cli(), ["filters"])
+    assert result.exit_code == 1
+    assert "MeanInRadiusFilter (gridMapFilters/MeanInRadiusFilter)" in result.output
+    assert "BrokenFilter  (cannot be loaded)" in result.output
+    assert "2 filter plugin(s) cannot be loaded" in result.output
+
+
+def test_filter_without_apply_fails_at_run_time_with_its_name():
+    from gridmap.filters import Filter
+
+    class Lazy(Filter):
+        """Does nothing."""
+
+    with pytest.raises(
+        FilterError,
+        match=r"filter 'lazy' \(Lazy\) failed on the map at "
+        r"timestamp 1500000000000000000 ns: NotImplementedError",
+    ):
+        Lazy("lazy").update(terrain())

@@ -134,6 +134,21 @@ class Filter:
         """Layers the filter erases."""
         return []
 
+    def _key_of_layer(self, layer: str) -> str:
+        """The parameter that names ``layer`` (for messages)."""
+        for parameter in self.parameters:
+            value = self.params.get(parameter.name)
+            if value == layer or (isinstance(value, list) and layer in value):
+                return parameter.name
+            prefix = parameter.role in ("input_prefix", "output_prefix")
+            if prefix and isinstance(value, str) and layer.startswith(value):
+                return parameter.name
+        for parameter in self.parameters:
+            value = self.params.get(parameter.name)
+            if isinstance(value, str) and layer in value:
+                return parameter.name
+        return "input layers"
+
     def check_layers(self, available: Iterable[str]) -> list[str]:
         """Raise FilterError if an input layer is missing; return the layers after the filter."""
         present = list(available)
@@ -142,8 +157,9 @@ class Filter:
                 hint = close_matches(layer, present)
                 did_you_mean = f"; did you mean {hint[0]!r}?" if hint else ""
                 raise FilterError(
-                    f"{self.where}: input layer {layer!r} is not in the map{did_you_mean} "
-                    f"(layers: {', '.join(present) or 'none'})"
+                    f"{self.where}: parameter {self._key_of_layer(layer)!r}: input layer "
+                    f"{layer!r} is not in the map{did_you_mean} (layers: "
+                    f"{', '.join(present) or 'none'})"
                 )
         removed = set(self.removed_layers())
         after = [layer for layer in present if layer not in removed]
