@@ -11,17 +11,16 @@ pays) and real time itself (1×). The target is ≥ 3× real time for the mappin
 
 from __future__ import annotations
 
-import os
-
-# One core: keep BLAS / OpenMP pools from using the other one.
-for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_name, "1")
-
 import argparse
+import os
 import statistics
 import tempfile
 import time
 from pathlib import Path
+
+# One core: keep BLAS / OpenMP pools from using the other one (numpy is imported later).
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "sample_logs" / "mapping.yaml"
