@@ -148,6 +148,96 @@ def _linear(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarr
     return out
 
 
+_CHUNK = 1 << 15  # positions per block: keeps the temporaries in cache and reuses them
+
+
+def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
+    """Bilinear into ``out`` for positions all strictly inside the map; False otherwise.
+
+    The fast path: same cell choice as :func:`_linear` (and grid_map) but without the exact
+    index computation (well inside the map the containing cell is the nearest centre,
+    rint(t)), in cache-sized blocks with preallocated temporaries.
+    """
+    r = g.r
+    bounds = ((g.first_x, g.n0), (g.first_y, g.n1))
+    for column, (first, n) in enumerate(bounds):
+        # continuous unwrapped index t = (first − p)/r: cell k is centred at t = k
+        lo = (first - pts[:, column].max()) / r
+        hi = (first - pts[:, column].min()) / r
+        if not (lo > 1.0 and hi < n - 1.0 - 1e-6):  # also False for NaN
+            return False  # near an edge (or outside): the general path
+    row, row_plus_x, col, col_plus_y = g.tables()
+    flat = g.flat
+    size = min(_CHUNK, len(pts))
+    t = [np.empty(size), np.empty(size)]
+    c = [np.empty(size), np.empty(size)]
+    scratch = np.empty(size)
+    below = np.empty(size, dtype=bool)
+    corner = [np.empty(size, dtype=np.intp), np.empty(size, dtype=np.intp)]
+    offsets = [np.empty(size, dtype=np.intp) for _ in range(4)]
+    flat_index = np.empty(size, dtype=np.intp)
+    value = np.empty(size, dtype=np.float32)
+    acc = np.empty(size)
+    lower = np.empty(size)
+    for start in range(0, len(pts), size):
+        block = pts[start : start + size]
+        k = len(block)
+        if k != size:
+            t = [a[:k] for a in t]
+            c = [a[:k] for a in c]
+            scratch, below, acc, lower = scratch[:k], below[:k], acc[:k], lower[:k]
+            corner = [a[:k] for a in corner]
+            offsets = [a[:k] for a in offsets]
+            flat_index, value = flat_index[:k], value[:k]
+        for axis, (first, _) in enumerate(bounds):
+            p = block[:, axis]
+            tc, uc = t[axis], c[axis]
+            np.subtract(first, p, out=tc)
+            tc /= r
+            # The block's origin (min-x/min-y corner) is the cell with t just above: ceil(t).
+            np.ceil(tc, out=uc)
+            np.subtract(uc, tc, out=scratch)  # weight of the +x (+y) neighbour
+            if scratch.min() < 1e-9 or scratch.max() > 1.0 - 1e-9:
+                # A position at a cell centre (up to rounding): decide as grid_map does, by
+                # comparing with the centre of the containing cell (rint(t) well inside).
+                np.rint(tc, out=uc)
+                np.multiply(uc, r, out=scratch)
+                np.subtract(first, scratch, out=scratch)
+                np.less(p, scratch, out=below)
+                uc += below
+                np.subtract(uc, tc, out=scratch)
+            np.copyto(corner[axis], uc, casting="unsafe")
+            np.copyto(tc, scratch)
+        np.take(row, corner[0], out=offsets[0])
+        np.take(row_plus_x, corner[0], out=offsets[1])
+        np.take(col, corner[1], out=offsets[2])
+        np.take(col_plus_y, corner[1], out=offsets[3])
+        rx, ry = t
+        fx, fy = c
+        np.subtract(1.0, rx, out=fx)
+        np.subtract(1.0, ry, out=fy)
+        # (f00·fx + f10·rx)·fy + (f01·fx + f11·rx)·ry
+        np.add(offsets[0], offsets[2], out=flat_index)
+        np.take(flat, flat_index, out=value)
+        np.multiply(value, fx, out=acc)
+        np.add(offsets[1], offsets[2], out=flat_index)
+        np.take(flat, flat_index, out=value)
+        np.multiply(value, rx, out=scratch)
+        acc += scratch
+        acc *= fy
+        np.add(offsets[0], offsets[3], out=flat_index)
+        np.take(flat, flat_index, out=value)
+        np.multiply(value, fx, out=lower)
+        np.add(offsets[1], offsets[3], out=flat_index)
+        np.take(flat, flat_index, out=value)
+        np.multiply(value, rx, out=scratch)
+        lower += scratch
+        lower *= ry
+        acc += lower
+        out[start : start + k] = acc
+    return True
+
+
 def _cubic_convolution(
     g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray
 ) -> np.ndarray:
@@ -221,6 +311,8 @@ def at_positions(m: GridMap, layer: str, positions: Any, method: str = "nearest"
     g = _Grid(m, layer)
     out = np.full(len(pts), np.nan, dtype=np.float32)
     if m._resolution == 0.0 or len(pts) == 0:
+        return out
+    if method == "linear" and _linear_interior(g, pts, out):
         return out
     idx, inside = _locate(g, pts)
     if inside.all():
