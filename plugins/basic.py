@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import logging
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 logger = logging.getLogger(__name__)
 
@@ -46,7 +50,7 @@ class ThresholdFilter(Filter):
                 missing, "missing; give 'condition_layer' and 'output_layer' (or 'layer')"
             )
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         legacy = p["layer"] is not None and p["condition_layer"] is None
         condition = grid_map[p["condition_layer"] or p["layer"]]
@@ -71,7 +75,7 @@ class DuplicationFilter(Filter):
         Parameter("output_layer", "str", doc="name of the copy", role="output"),
     )
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         grid_map.add(self.params["output_layer"], grid_map[self.params["input_layer"]])
 
 
@@ -84,7 +88,7 @@ class DeletionFilter(Filter):
     def removed_layers(self) -> list[str]:
         return list(self.params["layers"])
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         for layer in self.params["layers"]:
             if not grid_map.erase(layer):
                 logger.warning("%s: layer %r does not exist and is not deleted", self.where, layer)
@@ -96,7 +100,7 @@ class SetBasicLayersFilter(Filter):
     plugin_names = ("gridMapFilters/SetBasicLayersFilter",)
     parameters = (Parameter("layers", "list[str]", doc="the new basic layers"),)
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         present = []
         for layer in self.params["layers"]:
             if grid_map.exists(layer):
@@ -111,7 +115,7 @@ class BufferNormalizerFilter(Filter):
 
     plugin_names = ("gridMapFilters/BufferNormalizerFilter",)
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         grid_map.convert_to_default_start_index()
 
 
@@ -128,7 +132,7 @@ class MockFilter(Filter):
         if self.params["processing_time"] < 0:
             raise self.config_error("processing_time", "must be >= 0")
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         if self.params["print_name"]:
             logger.info("%s: update()", self.name)
         time.sleep(self.params["processing_time"] / 1000.0)

@@ -3,13 +3,18 @@ ColorBlending (grid_map_filters)."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
 from gridmap.filters.ops import pack_colors, unpack_colors
 
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
-def _normals(grid_map, prefix: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+
+def _normals(grid_map: GridMap, prefix: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tuple(grid_map[prefix + axis].astype(np.float64) for axis in "xyz")
 
 
@@ -22,7 +27,7 @@ class NormalColorMapFilter(Filter):
         Parameter("output_layer", "str", doc="colour layer", role="output"),
     )
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         nx, ny, nz = _normals(grid_map, self.params["input_layers_prefix"])
         color = pack_colors((nx + 1.0) / 2.0, (ny + 1.0) / 2.0, nz / 2.0 + 0.5)
         grid_map.add(self.params["output_layer"], color)
@@ -44,7 +49,7 @@ class LightIntensityFilter(Filter):
             raise self.config_error("light_direction", "needs 3 values, not all zero")
         self.direction = direction / np.linalg.norm(direction)
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         nx, ny, nz = _normals(grid_map, self.params["input_layers_prefix"])
         lx, ly, lz = self.direction.astype(np.float32)
         dot = nx.astype(np.float32) * lx + ny.astype(np.float32) * ly + nz.astype(np.float32) * lz
@@ -67,7 +72,7 @@ class ColorFillFilter(Filter):
         Parameter("output_layer", "str", doc="colour layer", role="output"),
     )
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         value = pack_colors(np.float32(p["red"]), np.float32(p["green"]), np.float32(p["blue"]))
         if p["mask_layer"] is None:
@@ -96,7 +101,7 @@ class ColorMapFilter(Filter):
             if len(self.params[key]) != 3:
                 raise self.config_error(key, "needs 3 values (red, green, blue)")
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         low, high = p["min/value"], p["max/value"]
         data = grid_map[p["input_layer"]]
@@ -129,7 +134,7 @@ class ColorBlendingFilter(Filter):
         Parameter("output_layer", "str", doc="colour layer", role="output"),
     )
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         background = grid_map[p["background_layer"]]
         foreground = grid_map[p["foreground_layer"]]

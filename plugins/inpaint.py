@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 
 def inpaint(data: np.ndarray, radius_cells: float) -> np.ndarray:
@@ -43,7 +48,7 @@ class InpaintFilter(Filter):
         if not self.params["radius"] >= 0:
             raise self.config_error("radius", f"must be >= 0, got {self.params['radius']}")
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         data = grid_map.get_unwrapped(self.params["input_layer"])
         out = inpaint(data, self.params["radius"] / grid_map.resolution)
         grid_map.set_unwrapped(self.params["output_layer"], out)

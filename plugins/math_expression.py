@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from gridmap.errors import FilterError
 from gridmap.filters import Expression, ExpressionError, Filter, Parameter
 from gridmap.filters.ops import sliding_windows
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 #: Window elements evaluated at once: small enough for the temporaries to stay in cache.
 _CHUNK_ELEMENTS = 1 << 16
@@ -34,7 +39,7 @@ class MathExpressionFilter(Filter):
     def input_layers(self) -> list[str]:
         return sorted(self.expression.variables)
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         variables = {n: grid_map.get_unwrapped(n) for n in self.expression.names if n in grid_map}
         try:
             result = self.expression.evaluate(variables, dtype=np.float32)
@@ -99,7 +104,7 @@ class SlidingWindowMathExpressionFilter(Filter):
         size = int(np.floor(ratio + 0.5))  # std::round, the ratio is positive
         return size + 1 if size % 2 == 0 else size
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         name = p["input_layer"]
         data = grid_map.get_unwrapped(name)

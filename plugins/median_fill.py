@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 _CHUNK_ELEMENTS = 1 << 22
 
@@ -91,7 +96,7 @@ class MedianFillFilter(Filter):
         if p["num_erode_dilation_iterations"] < 0:
             raise self.config_error("num_erode_dilation_iterations", "must be >= 0")
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         data = grid_map.get_unwrapped(p["input_layer"])
         finite = np.isfinite(data)

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
 from gridmap.filters.ops import disk_offsets, local_planes
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 logger = logging.getLogger(__name__)
 
@@ -106,7 +110,7 @@ class NormalVectorsFilter(Filter):
             logger.warning("%s: no positive 'radius'; using the raster method", self.where)
             self.method = "raster"
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         height = grid_map.get_unwrapped(p["input_layer"]).astype(np.float64)
         axis = _AXES[p["normal_vector_positive_axis"]]
@@ -144,6 +148,6 @@ class CurvatureFilter(Filter):
         Parameter("output_layer", "str", doc="curvature layer", role="output"),
     )
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         out = curvature(grid_map.get_unwrapped(self.params["input_layer"]), grid_map.resolution)
         grid_map.set_unwrapped(self.params["output_layer"], out.astype(np.float32))

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
 from gridmap.filters.ops import disk_offsets, finite_extreme, finite_mean
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 
 class _RadiusFilter(Filter):
@@ -19,7 +24,7 @@ class _RadiusFilter(Filter):
         if not self.params["radius"] >= 0.0:
             raise self.config_error("radius", f"must be >= 0, got {self.params['radius']}")
 
-    def _inputs(self, grid_map) -> tuple[np.ndarray, np.ndarray]:
+    def _inputs(self, grid_map: GridMap) -> tuple[np.ndarray, np.ndarray]:
         data = grid_map.get_unwrapped(self.params["input_layer"]).astype(np.float64)
         return data, disk_offsets(self.params["radius"], grid_map.resolution)
 
@@ -29,7 +34,7 @@ class MeanInRadiusFilter(_RadiusFilter):
 
     plugin_names = ("gridMapFilters/MeanInRadiusFilter",)
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         data, footprint = self._inputs(grid_map)
         out = finite_mean(data, footprint)
         grid_map.set_unwrapped(self.params["output_layer"], out.astype(np.float32))
@@ -41,7 +46,7 @@ class MinInRadiusFilter(_RadiusFilter):
     plugin_names = ("gridMapFilters/MinInRadiusFilter",)
     _largest = False
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         data, footprint = self._inputs(grid_map)
         out = finite_extreme(data, footprint, largest=self._largest)
         out[~np.isfinite(data)] = np.nan

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 
 def signed_distance(occupied: np.ndarray, resolution: float) -> np.ndarray:
@@ -35,7 +40,7 @@ class SignedDistanceFieldFilter(Filter):
         ),
     )
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         data = grid_map.get_unwrapped(p["input_layer"])
         finite = np.isfinite(data)

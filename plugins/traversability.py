@@ -3,10 +3,15 @@ into a traversability in [0, 1] (not in grid_map; after traversability_estimatio
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from gridmap.filters import Filter, Parameter
 from gridmap.filters.ops import disk_offsets, finite_extreme, local_planes
+
+if TYPE_CHECKING:
+    from gridmap.grid_map import GridMap
 
 
 def terrain_measures(
@@ -73,7 +78,7 @@ class TraversabilityFilter(Filter):
         extra = [p[k] for k in ("slope_layer", "step_height_layer", "roughness_layer") if p[k]]
         return [p["output_layer"], *extra]
 
-    def apply(self, grid_map) -> None:
+    def apply(self, grid_map: GridMap) -> None:
         p = self.params
         height = grid_map.get_unwrapped(p["input_layer"]).astype(np.float64)
         step_radius = p["radius"] if p["step_radius"] is None else p["step_radius"]
