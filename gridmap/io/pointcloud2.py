@@ -234,15 +234,18 @@ def structured_to_pointcloud(
         xyz[:, column] = view[name]
 
     keep = np.ones(view.shape[0], dtype=bool)
+    # Column by column: numpy reduces over a short last axis (all/any(axis=1)) several times
+    # slower, and take() with the index beats boolean indexing of (N, 3) — 307k points per frame.
+    x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
     if remove_nans:
-        keep &= np.isfinite(xyz).all(axis=1)
+        keep &= np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
     if remove_zeros:
-        keep &= (xyz != 0).any(axis=1)
+        keep &= (x != 0) | (y != 0) | (z != 0)
     all_kept = bool(keep.all())
     index = np.flatnonzero(keep) if not all_kept else np.arange(view.shape[0])
     if not all_kept:
-        xyz = xyz[keep]
-        view = view[keep]
+        xyz = xyz.take(index, axis=0)
+        view = view.take(index)
 
     colors, color_sources = _colors(view, names)
     wanted = (
