@@ -186,3 +186,40 @@ def test_target_region_equals_the_whole_map_there():
     assert np.array_equal(part.elevation[target], whole.elevation[target])
     assert np.array_equal(part.upper_bound[target], whole.upper_bound[target])
     assert np.isnan(part.elevation[~target]).all()
+
+
+def test_bounds_match_the_original_ecdf_on_a_random_map():
+    """Lower/upper bounds of the vectorized fusion = per-cell ECDF quantiles (reference class)."""
+    from scipy.special import ndtr
+
+    rng = np.random.default_rng(12)
+    a = _arrays(n0=8, n1=9)
+    a["elevation"][:] = np.round(rng.normal(0, 0.01, (8, 9)), 3)  # rounding: some ties
+    a["variance"][:] = rng.uniform(1e-5, 1e-4, (8, 9))
+    a["elevation"][rng.random((8, 9)) < 0.1] = np.nan
+    a["hvx"][:] = rng.choice([MIN_HV, 2e-4], (8, 9))
+    fused = _fuse(a)
+    e, sd = a["elevation"].astype(np.float64), np.sqrt(a["variance"].astype(np.float64))
+    for i, j in zip(*np.nonzero(np.isfinite(e))):
+        s1, s2 = math.sqrt(a["hvx"][i, j]), math.sqrt(a["hvy"][i, j])
+        if s1 < s2:
+            s1, s2 = s2, s1  # major axis first (xy = 0: the axes are x and y)
+        major_x = a["hvx"][i, j] >= a["hvy"][i, j]
+        sa, sb = 2.486 * s1 + R / math.sqrt(2), 2.486 * s2 + R / math.sqrt(2)
+        low, up = _ReferenceECDF(), _ReferenceECDF()
+        for k in range(8):
+            for m in range(9):
+                if not np.isfinite(e[k, m]):
+                    continue
+                dx, dy = abs(k - i) * R, abs(m - j) * R
+                u, v = (dx, dy) if major_x else (dy, dx)
+                if (u / sa) ** 2 + (v / sb) ** 2 > 1:
+                    continue
+                w = (ndtr((u + R / 2) / s1) - ndtr((u - R / 2) / s1)) * (
+                    ndtr((v + R / 2) / s2) - ndtr((v - R / 2) / s2)
+                )
+                w = max(w, 2 * float(np.finfo(np.float32).eps))
+                low.add(e[k, m] - 2 * sd[k, m], w)
+                up.add(e[k, m] + 2 * sd[k, m], w)
+        assert fused.lower_bound[i, j] == pytest.approx(low.quantile(0.01), abs=1e-6)
+        assert fused.upper_bound[i, j] == pytest.approx(up.quantile(0.99), abs=1e-6)

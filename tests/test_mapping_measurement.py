@@ -258,3 +258,23 @@ def test_nan_cannot_spread():
     _update(layers, [2], [0.3], [0.0])
     assert layers["elevation"][2] == pytest.approx(0.3)
     assert np.array_equal(layers["elevation"][:2], before["elevation"][:2])
+
+
+def test_fast_path_equals_the_sorting_path():
+    """The bincount path (no sort where no split is possible) gives the sorted rule's result."""
+    rng = np.random.default_rng(21)
+    n = 30_000
+    cells = rng.integers(0, 2_000, n)
+    z = rng.normal(0, 0.003, n) + 0.001 * (cells % 7)
+    z[rng.random(n) < 0.05] += 0.2  # second surfaces in many cells
+    var = rng.uniform(2e-6, 4e-5, n)
+    colors = rng.integers(0, 2**24, n).astype(np.uint32).view(np.float32)
+    a, b = _layers(2_000), _layers(2_000)
+    for t in (0.0, 0.5, 3.0):
+        for layers, always in ((a, False), (b, True)):
+            measurement_update(
+                layers, cells, z.astype(np.float32), var.astype(np.float32), colors,
+                np.zeros(3), t, UpdateParams(), always_sort=always,
+            )
+    for name in RAW_LAYERS:
+        assert np.allclose(a[name], b[name], rtol=1e-6, atol=1e-9, equal_nan=True), name

@@ -138,9 +138,21 @@ def fuse_layers(
     kx = np.minimum(np.floor(half_x / r + 1e-9).astype(np.int64), n0)
     ky = np.minimum(np.floor(half_y / r + 1e-9).astype(np.int64), n1)
 
-    elev64 = elevation.astype(np.float64)
-    sd_all = np.sqrt(np.maximum(variance.astype(np.float64), 0.0))
-    var64 = variance.astype(np.float64)
+    # padded copies so that neighbour lookups need no bounds checks (NaN = not valid)
+    pad = int(max(kx.max(), ky.max()))
+    width = n1 + 2 * pad
+    sd = np.sqrt(np.maximum(variance.astype(np.float64), 0.0))
+    elev = np.where(valid, elevation.astype(np.float64), np.nan)
+    padded = {
+        "mean": np.pad(elev, pad, constant_values=np.nan).ravel(),
+        "low": np.pad(elev - 2.0 * sd, pad, constant_values=np.nan).ravel(),
+        "up": np.pad(elev + 2.0 * sd, pad, constant_values=np.nan).ravel(),
+    }
+    if compute_variance:
+        padded["var"] = np.pad(np.where(valid, variance, np.nan), pad, constant_values=np.nan)
+        padded["var"] = padded["var"].astype(np.float64).ravel()
+    base = (ci + pad) * width + (cj + pad)
+    cell = _CellEllipses(semi_a, semi_b, cos_t, sin_t, sd1, sd2, sx, sy, sxy)
     group_key = kx * (n1 + 1) + ky
     keys, inverse = np.unique(group_key, return_inverse=True)
     for g, key in enumerate(keys):
@@ -148,53 +160,139 @@ def fuse_layers(
         gx, gy = int(key // (n1 + 1)), int(key % (n1 + 1))
         di, dj = np.meshgrid(np.arange(-gx, gx + 1), np.arange(-gy, gy + 1), indexing="ij")
         di, dj = di.ravel(), dj.ravel()
+        offsets = di * width + dj
         dx = -di * r  # unwrapped index i runs along −x
         dy = -dj * r
         chunk = max(1, CHUNK_ELEMENTS // len(di))
         for start in range(0, len(members), chunk):
             sel = members[start : start + chunk]
-            _fuse_chunk(
-                sel, ci, cj, di, dj, dx, dy, cos_t, sin_t, semi_a, semi_b, sd1, sd2,
-                valid, elev64, sd_all, var64, r, result,
-            )
+            _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result)
     return result
 
 
-def _fuse_chunk(
-    sel, ci, cj, di, dj, dx, dy, cos_t, sin_t, semi_a, semi_b, sd1, sd2,
-    valid, elev64, sd_all, var64, r, result,
-) -> None:
-    n0, n1 = valid.shape
-    i = ci[sel]
-    j = cj[sel]
-    ni = i[:, None] + di[None, :]
-    nj = j[:, None] + dj[None, :]
-    inside = (ni >= 0) & (ni < n0) & (nj >= 0) & (nj < n1)
-    np.clip(ni, 0, n0 - 1, out=ni)
-    np.clip(nj, 0, n1 - 1, out=nj)
-    c = cos_t[sel, None]
-    s = sin_t[sel, None]
-    u = c * dx[None, :] + s * dy[None, :]
-    v = -s * dx[None, :] + c * dy[None, :]
-    in_ellipse = (u / semi_a[sel, None]) ** 2 + (v / semi_b[sel, None]) ** 2 <= 1.0
-    mask = inside & in_ellipse & valid[ni, nj]
+@dataclass
+class _CellEllipses:
+    semi_a: np.ndarray
+    semi_b: np.ndarray
+    cos_t: np.ndarray
+    sin_t: np.ndarray
+    sd1: np.ndarray
+    sd2: np.ndarray
+    sx: np.ndarray
+    sy: np.ndarray
+    sxy: np.ndarray
+
+
+def _offset_weights(sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEllipses, r: float):
+    """Weights (0 outside the ellipse) of the offsets: (S, 1) when shared by all cells, else
+    (S, M)."""
+    shared = (
+        np.all(e.sx[sel] == e.sx[sel[0]])
+        and np.all(e.sy[sel] == e.sy[sel[0]])
+        and np.all(e.sxy[sel] == e.sxy[sel[0]])
+    )
+    cells = sel[:1] if shared else sel
+    c = e.cos_t[None, cells]
+    s = e.sin_t[None, cells]
+    u = c * dx[:, None] + s * dy[:, None]
+    v = -s * dx[:, None] + c * dy[:, None]
+    inside = (u / e.semi_a[None, cells]) ** 2 + (v / e.semi_b[None, cells]) ** 2 <= 1.0
     half = 0.5 * r
     au, av = np.abs(u), np.abs(v)
-    s1 = sd1[sel, None]
-    s2 = sd2[sel, None]
+    s1 = e.sd1[None, cells]
+    s2 = e.sd2[None, cells]
     p1 = ndtr((au + half) / s1) - ndtr((au - half) / s1)
     p2 = ndtr((av + half) / s2) - ndtr((av - half) / s2)
     weight = np.maximum(MINIMAL_WEIGHT, p1 * p2)
-    weight = np.where(mask, weight, 0.0)
-    means = np.where(mask, elev64[ni, nj], 0.0)
-    sds = np.where(mask, sd_all[ni, nj], 0.0)
-    total = weight.sum(axis=1)
-    mean = (weight * means).sum(axis=1) / total
-    lower = weighted_quantile_rows(means - 2.0 * sds, weight, mask, 0.01)
-    upper = weighted_quantile_rows(means + 2.0 * sds, weight, mask, 0.99)
+    return np.where(inside, weight, 0.0), inside
+
+
+def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> None:
+    """Fuse the cells ``sel`` of one group; arrays are laid out (offsets S, cells M)."""
+    weight, inside = _offset_weights(sel, dx, dy, cell, r)
+    if weight.shape[1] == 1 and not inside.all():  # drop offsets outside every ellipse
+        keep = inside[:, 0]
+        weight, offsets = weight[keep], offsets[keep]
+    flat = offsets[:, None] + base[None, sel]
+    means = padded["mean"][flat]
+    valid = ~np.isnan(means)
+    w = np.where(valid, weight, 0.0)
+    np.copyto(means, 0.0, where=~valid)
+    total = w.sum(axis=0)
+    mean = (w * means).sum(axis=0) / total
+    i = ci[sel]
+    j = cj[sel]
     result.elevation[i, j] = mean
-    result.lower_bound[i, j] = lower
-    result.upper_bound[i, j] = upper
+    row = weight[:, 0] if weight.shape[1] == 1 else None
+    result.lower_bound[i, j] = _packed_quantile(padded["low"][flat], w, valid, 0.01, row)
+    result.upper_bound[i, j] = _packed_quantile(padded["up"][flat], w, valid, 0.99, row)
     if result.variance is not None:
-        second = (weight * (np.where(mask, var64[ni, nj], 0.0) + means**2)).sum(axis=1) / total
+        var = np.where(valid, padded["var"][flat], 0.0)
+        second = (w * (var + means**2)).sum(axis=0) / total
         result.variance[i, j] = np.maximum(second - mean**2, 0.0)
+
+
+_VALUE_BITS = 42
+
+
+def _packed_quantile(
+    values: np.ndarray,
+    w: np.ndarray,
+    valid: np.ndarray,
+    prob: float,
+    shared_weight: np.ndarray | None = None,
+) -> np.ndarray:
+    """weighted_quantile_rows for (S, M) columns, sorting integer keys with the row packed in.
+
+    Values are quantized to (max − min)/2^42 (~1e-13 of the range), which only matters for
+    ties. ``shared_weight`` (S,) is the weight of each offset when all cells share it.
+    """
+    s, m = values.shape
+    bits = max(1, int(s - 1).bit_length())
+    vmin = float(np.nanmin(values))
+    span = float(np.nanmax(values)) - vmin
+    if span == 0.0:
+        return np.full(m, vmin)
+    scale = float(2**_VALUE_BITS - 1) / span
+    rows = np.arange(s, dtype=np.int64)
+    vq = values.T - vmin  # (M, S): numpy sorts contiguous rows fastest
+    vq *= scale
+    with np.errstate(invalid="ignore"):  # NaN (invalid) entries are overwritten below
+        key = vq.astype(np.int64)
+    # invalid entries sort last, each with its own value so that they never tie
+    np.copyto(key, (2**_VALUE_BITS + rows)[None, :], where=~valid.T)
+    key <<= bits
+    key |= rows[None, :]
+    key.sort(axis=1)
+    key = np.ascontiguousarray(key.T)  # back to (S, M)
+    src = key & (2**bits - 1)
+    key >>= bits
+    if shared_weight is not None:
+        ws = np.where(key < 2**_VALUE_BITS, shared_weight[src], 0.0)
+    else:
+        ws = np.take_along_axis(w, src, axis=0)
+    cum = np.cumsum(ws, axis=0)
+    ties = key[1:] == key[:-1]
+    if ties.any():  # equal values merge: each takes the cumulative weight of the last
+        end_of_tie = np.ones((s, m), dtype=bool)
+        end_of_tie[:-1] = ~ties
+        end = np.where(end_of_tie, np.arange(s)[:, None], s - 1)
+        end = np.minimum.accumulate(end[::-1], axis=0)[::-1]
+        cum = np.take_along_axis(cum, end, axis=0)
+    w0 = cum[0].copy()
+    denom = cum[-1] - w0
+    cum -= w0
+    target = prob * denom
+    up = np.zeros(m, dtype=np.int64)
+    for k in range(s):  # first k with cum ≥ target = how many are below (cum is sorted)
+        up += cum[k] < target
+    np.clip(up, 1, s - 1, out=up)
+    cols = np.arange(m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p_up = cum[up, cols] / denom
+        p_low = cum[up - 1, cols] / denom
+        v_up = vmin + key[up, cols] / scale
+        v_low = vmin + key[up - 1, cols] / scale
+        out = v_low + (prob - p_low) * (v_up - v_low) / (p_up - p_low)
+    single = ~(denom > 0)
+    return np.where(single, vmin + key[0] / scale, out)

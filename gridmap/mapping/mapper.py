@@ -419,13 +419,16 @@ class ElevationMapper:
             timings["update"] = time.perf_counter() - t0
             self._finish(stamp, stats, tick)
             return stats
+        heights = pts_map[:, 2]
         if stats.points_in_map < len(cells):
-            cells, pts_map, variances, col = _select(inside, cells, pts_map, variances, col)
+            take = np.flatnonzero(inside)
+            cells, heights, variances = cells[take], heights[take], variances[take]
+            col = None if col is None else col[take]
         layers = self._flat_layers()
         counts = measurement_update(
             layers,
             cells,
-            pts_map[:, 2],
+            heights,
             variances,
             col,
             sensor_to_map[:3, 3],

@@ -84,6 +84,141 @@ def sort_by_cell_and_height(cells: np.ndarray, z: np.ndarray, n_cells: int) -> n
     return (key & np.uint64(2**bits_n - 1)).astype(np.intp)
 
 
+@dataclass
+class CellMeasurements:
+    """One consolidated measurement per touched cell."""
+
+    cells: np.ndarray  # flat cell indices (ascending)
+    z: np.ndarray  # inverse-variance mean of the highest cluster
+    variance: np.ndarray  # 1 / Σ 1/σ²
+    lowest: np.ndarray  # min z + 3σ over the used points
+    used: np.ndarray  # points used per cell
+
+
+def cell_measurements_sorted(
+    cells: np.ndarray, z: np.ndarray, variances: np.ndarray, n_cells: int, params: UpdateParams
+) -> CellMeasurements:
+    """The per-cell rule by sorting points on (cell, height) and splitting at large gaps."""
+    thr = float(params.mahalanobis_distance_threshold)
+    order = sort_by_cell_and_height(cells, z, n_cells)
+    cs = cells[order]
+    zs = np.asarray(z)[order]
+    vs = np.asarray(variances)[order]
+    n = len(cs)
+    new_cell = np.empty(n, dtype=bool)
+    new_cell[0] = True
+    np.not_equal(cs[1:], cs[:-1], out=new_cell[1:])
+    gap = zs[1:] - zs[:-1]
+    # gap > thr·√(σa² + σb²) without the square root (gap ≥ 0 up to quantization)
+    np.multiply(gap, np.abs(gap), out=gap)
+    # point variances are floored at min_variance for the split (a cell never gets more certain)
+    vfloor = np.maximum(vs, np.float32(params.min_variance))
+    limit = vfloor[1:] + vfloor[:-1]
+    limit *= np.float32(thr * thr)
+    extra = gap > limit
+    extra &= ~new_cell[1:]
+    starts = np.flatnonzero(new_cell)
+    n_groups = len(starts)
+    last_idx = np.empty(n_groups, dtype=np.intp)
+    last_idx[:-1] = starts[1:] - 1
+    last_idx[-1] = n - 1
+    if extra.any():  # some cell holds several surfaces: keep its highest cluster
+        split = new_cell.copy()
+        split[1:] |= extra
+        cluster_starts = np.flatnonzero(split)
+        top_start = cluster_starts[np.searchsorted(cluster_starts, last_idx, side="right") - 1]
+        mark = np.zeros(n + 1, dtype=np.int32)
+        mark[top_start] += 1
+        mark[last_idx + 1] -= 1
+        keep = np.cumsum(mark[:n]) > 0
+        zk, vk = zs[keep], vs[keep]
+        used = last_idx - top_start + 1
+        starts_k = np.zeros(n_groups, dtype=np.intp)
+        np.cumsum(used[:-1], out=starts_k[1:])
+    else:  # one cluster per cell (the common case)
+        zk, vk = zs, vs
+        used = last_idx - starts + 1
+        starts_k = starts
+    zero = vk <= 0.0
+    any_zero = bool(zero.any())
+    v64 = vk.astype(np.float64)
+    if any_zero:
+        v64[zero] = np.inf  # weight 0 here; exact points are handled below
+    inv = 1.0 / v64
+    info = np.add.reduceat(inv, starts_k)
+    inv *= zk
+    zsum = np.add.reduceat(inv, starts_k)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        meas_var = 1.0 / info
+        meas_z = zsum / info
+    if any_zero:  # exact points dominate: their mean, variance 0
+        nz = np.add.reduceat(zero.astype(np.float64), starts_k)
+        zz = np.add.reduceat(np.where(zero, zk, 0.0), starts_k)
+        has = nz > 0
+        meas_z[has] = zz[has] / nz[has]
+        meas_var[has] = 0.0
+    top = np.sqrt(np.maximum(vk, 0.0, dtype=np.float32))
+    top *= 3.0
+    top += zk
+    lowest = np.minimum.reduceat(top, starts_k).astype(np.float64)
+    return CellMeasurements(cs[last_idx], meas_z, meas_var, lowest, used)
+
+
+def cell_measurements(
+    cells: np.ndarray, z: np.ndarray, variances: np.ndarray, n_cells: int, params: UpdateParams
+) -> CellMeasurements:
+    """The same rule without sorting where it cannot matter.
+
+    A cell can only split when its height range exceeds thr·√(2·min σ²) (every gap is at most
+    the range, every split threshold at least that); such cells are rare and go through
+    :func:`cell_measurements_sorted`, all others are reduced with bincount.
+    """
+    v = np.asarray(variances)
+    if not (v > 0).all():
+        return cell_measurements_sorted(cells, z, variances, n_cells, params)
+    thr = float(params.mahalanobis_distance_threshold)
+    zf = np.asarray(z, dtype=np.float32)
+    count = np.bincount(cells, minlength=n_cells)
+    inv = 1.0 / v.astype(np.float64)
+    info = np.bincount(cells, inv, minlength=n_cells)
+    inv *= zf
+    zsum = np.bincount(cells, inv, minlength=n_cells)
+    zmax = np.full(n_cells, -np.inf, dtype=np.float32)
+    np.maximum.at(zmax, cells, zf)
+    zmin = np.full(n_cells, np.inf, dtype=np.float32)
+    np.minimum.at(zmin, cells, zf)
+    vmin = np.full(n_cells, np.inf, dtype=np.float32)
+    np.minimum.at(vmin, cells, v)
+    top = np.sqrt(v, dtype=np.float32)
+    top *= 3.0
+    top += zf
+    lowest = np.full(n_cells, np.inf, dtype=np.float32)
+    np.minimum.at(lowest, cells, top)
+    touched = np.flatnonzero(count)
+    spread = (zmax[touched] - zmin[touched]).astype(np.float64) ** 2
+    floor = np.maximum(vmin[touched].astype(np.float64), params.min_variance)
+    risky = spread > 0.999 * thr * thr * 2.0 * floor
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = CellMeasurements(
+            touched,
+            zsum[touched] / info[touched],
+            1.0 / info[touched],
+            lowest[touched].astype(np.float64),
+            count[touched],
+        )
+    if risky.any():
+        dense = np.zeros(n_cells, dtype=bool)
+        dense[touched[risky]] = True
+        sub = dense[cells]
+        exact = cell_measurements_sorted(cells[sub], zf[sub], v[sub], n_cells, params)
+        pos = np.flatnonzero(risky)  # exact.cells == touched[risky] (both ascending)
+        out.z[pos] = exact.z
+        out.variance[pos] = exact.variance
+        out.lowest[pos] = exact.lowest
+        out.used[pos] = exact.used
+    return out
+
+
 def measurement_update(
     layers: dict[str, np.ndarray],
     cells: np.ndarray,
@@ -93,77 +228,23 @@ def measurement_update(
     sensor_position: np.ndarray,
     time_now: float,
     params: UpdateParams,
+    always_sort: bool = False,
 ) -> UpdateCounts:
     """Fuse points (flat buffer cell index, height, variance) into flat raw-map layers in place.
 
     ``layers`` maps the raw layer names to 1-D float32 views of the map's arrays. ``colors`` is
-    None or (N,) float32 packed RGB.
+    None or (N,) float32 packed RGB. ``always_sort`` forces the sorting path (same result).
     """
     counts = UpdateCounts(points=len(cells))
     if len(cells) == 0:
         return counts
     thr = float(params.mahalanobis_distance_threshold)
     n_cells = layers["elevation"].size
-    order = sort_by_cell_and_height(cells, z, n_cells)
-    cs = cells[order]
-    zs = np.asarray(z)[order]
-    vs = np.asarray(variances)[order]
-    n = len(cs)
+    builder = cell_measurements_sorted if always_sort else cell_measurements
+    meas = builder(cells, z, variances, n_cells, params)
+    target, meas_z, meas_var = meas.cells, meas.z, meas.variance
+    n_groups = len(target)
 
-    # groups (cells) and height clusters in the sorted sequence
-    new_cell = np.empty(n, dtype=bool)
-    new_cell[0] = True
-    np.not_equal(cs[1:], cs[:-1], out=new_cell[1:])
-    split = new_cell.copy()
-    gap = zs[1:] - zs[:-1]
-    # gap > thr·√(σa² + σb²) without the square root (gap ≥ 0 up to quantization)
-    np.multiply(gap, np.abs(gap), out=gap)
-    # point variances are floored at min_variance for the split (a cell never gets more certain)
-    vfloor = np.maximum(vs, np.float32(params.min_variance))
-    limit = vfloor[1:] + vfloor[:-1]
-    limit *= np.float32(thr * thr)
-    split[1:] |= gap > limit
-    starts = np.flatnonzero(new_cell)
-    n_groups = len(starts)
-    last_idx = np.empty(n_groups, dtype=np.intp)
-    last_idx[:-1] = starts[1:] - 1
-    last_idx[-1] = n - 1
-    group = np.repeat(np.arange(n_groups), np.diff(np.append(starts, n)))
-    if np.array_equal(split, new_cell):  # one cluster per cell (the common case)
-        keep = None
-        gk, zk, vk = group, zs, vs
-    else:
-        cluster = np.cumsum(split) - 1
-        keep = cluster == cluster[last_idx][group]
-        gk, zk, vk = group[keep], zs[keep], vs[keep]
-
-    # one measurement per cell: inverse-variance fusion of the highest cluster
-    zero = vk <= 0.0
-    any_zero = bool(zero.any())
-    if any_zero:
-        inv = np.where(zero, 0.0, 1.0 / np.where(zero, 1.0, vk.astype(np.float64)))
-    else:
-        inv = 1.0 / vk.astype(np.float64)
-    info = np.bincount(gk, inv, minlength=n_groups)
-    inv *= zk
-    zsum = np.bincount(gk, inv, minlength=n_groups)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        meas_var = 1.0 / info
-        meas_z = zsum / info
-    if any_zero:  # exact points dominate: their mean, variance 0
-        nz = np.bincount(gk, zero, minlength=n_groups)
-        zz = np.bincount(gk, np.where(zero, zk, 0.0), minlength=n_groups)
-        has = nz > 0
-        meas_z[has] = zz[has] / nz[has]
-        meas_var[has] = 0.0
-    lowest = np.full(n_groups, np.inf, dtype=np.float32)
-    top = np.sqrt(np.maximum(vk, 0.0, dtype=np.float32))
-    top *= 3.0
-    top += zk
-    np.minimum.at(lowest, gk, top)
-    lowest = lowest.astype(np.float64)
-
-    target = cs[last_idx]
     elev = layers["elevation"]
     var = layers["variance"]
     h0 = elev[target].astype(np.float64)
@@ -189,7 +270,8 @@ def measurement_update(
     denom = v0[fuse] + meas_var[fuse]
     with np.errstate(divide="ignore", invalid="ignore"):
         fh = np.where(
-            denom > 0, (v0[fuse] * meas_z[fuse] + meas_var[fuse] * h0[fuse]) / denom,
+            denom > 0,
+            (v0[fuse] * meas_z[fuse] + meas_var[fuse] * h0[fuse]) / denom,
             0.5 * (h0[fuse] + meas_z[fuse]),
         )
         fv = np.where(denom > 0, v0[fuse] * meas_var[fuse] / denom, 0.0)
@@ -200,11 +282,13 @@ def measurement_update(
     new_v[raise_] = a * v0[raise_] + (1.0 - a) * meas_var[raise_]
     if noise.any():
         # every point of the cell outside the gate of the prior adds multi_height_noise
-        gh = h0[group]
-        gv = v0[group]
+        noisy = np.zeros(n_cells, dtype=bool)
+        noisy[target[noise]] = True
+        sel = noisy[cells]
+        pc = cells[sel]
         with np.errstate(divide="ignore", invalid="ignore"):
-            out_pt = np.abs(zs - gh) / np.sqrt(gv) > thr
-        n_out = np.bincount(group, out_pt & noise[group], minlength=n_groups)
+            out_pt = np.abs(np.asarray(z)[sel] - elev[pc]) / np.sqrt(var[pc]) > thr
+        n_out = np.bincount(pc[out_pt], minlength=n_cells)[target]
         new_v[noise] += params.multi_height_noise * n_out[noise]
 
     elev[target] = new_h
@@ -216,9 +300,9 @@ def measurement_update(
     layers["horizontal_variance_y"][tcells] = params.min_horizontal_variance
     layers["horizontal_variance_xy"][tcells] = 0.0
     if colors is not None:
-        layers["color"][tcells] = np.asarray(colors)[order[last_idx[took]]]
+        _colour_of_highest(layers["color"], tcells, cells, z, colors, n_cells)
     low0 = layers["lowest_scan_point"][tcells].astype(np.float64)
-    cand = lowest[took]
+    cand = meas.lowest[took]
     lower = ~(cand >= low0)  # NaN prior → take the candidate
     lcells = tcells[lower]
     layers["lowest_scan_point"][lcells] = cand[lower]
@@ -226,8 +310,7 @@ def measurement_update(
     layers["sensor_y_at_lowest_scan"][lcells] = sensor_position[1]
     layers["sensor_z_at_lowest_scan"][lcells] = sensor_position[2]
 
-    took_pt = took[group]
-    counts.points_used = int(np.count_nonzero(took_pt if keep is None else keep & took_pt))
+    counts.points_used = int(meas.used[took].sum())
     counts.cells = n_groups
     counts.cells_initialized = int(init.sum())
     counts.cells_fused = int(fuse.sum())
@@ -235,6 +318,28 @@ def measurement_update(
     counts.cells_raised = int(raise_.sum())
     counts.cells_noise = int(noise.sum())
     return counts
+
+
+def _colour_of_highest(
+    color_layer: np.ndarray,
+    target: np.ndarray,
+    cells: np.ndarray,
+    z: np.ndarray,
+    colors: np.ndarray,
+    n_cells: int,
+) -> None:
+    """Give ``target`` cells the colour of their highest point (ties: the larger 0xRRGGBB)."""
+    zf = np.asarray(z, dtype=np.float32)
+    wanted = np.zeros(n_cells, dtype=bool)
+    wanted[target] = True
+    sel = wanted[cells]
+    pc, pz = cells[sel], zf[sel]
+    zmax = np.full(n_cells, -np.inf, dtype=np.float32)
+    np.maximum.at(zmax, pc, pz)
+    top = pz == zmax[pc]
+    bits = np.zeros(n_cells, dtype=np.uint32)
+    np.maximum.at(bits, pc[top], np.asarray(colors, dtype=np.float32)[sel][top].view(np.uint32))
+    color_layer[target] = bits[target].view(np.float32)
 
 
 def clean(

@@ -1,0 +1,229 @@
+"""Benchmark the elevation mapper: one 640×480 structured-light frame into a 2.5 × 2.5 m map.
+
+Run: ``python benchmarks/mapping.py [--repeats N]``. Prints the median time per stage of
+``ElevationMapper.add_point_cloud`` (transform, variance, filtering, update, clean), the full
+call, and the fusion of the full map, each with the ratio against a straightforward numpy
+implementation measured in the same run (which also cross-checks the results). Single-threaded:
+BLAS/OpenMP thread pools are limited to one thread before numpy is imported.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.special import ndtr  # noqa: E402
+
+from gridmap.mapping import ElevationMapper, MappingConfig, sensor_preset  # noqa: E402
+from gridmap.mapping.fusion import UNCERTAINTY_FACTOR  # noqa: E402
+
+WIDTH, HEIGHT, FOCAL = 640, 480, 525.0
+
+
+def camera_frame(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """An organized Kinect-like frame of gently rolling ground, and the sensor→base transform."""
+    pitch = math.radians(55.0)
+    optical_to_base = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    c, s = math.cos(pitch), math.sin(pitch)
+    tilt = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    sensor_to_base = np.eye(4)
+    sensor_to_base[:3, :3] = tilt @ optical_to_base
+    sensor_to_base[:3, 3] = (0.0, 0.0, 1.0)
+    u, v = np.meshgrid(np.arange(WIDTH), np.arange(HEIGHT))
+    dirs = np.stack([(u - WIDTH / 2) / FOCAL, (v - HEIGHT / 2) / FOCAL, np.ones(u.shape)], -1)
+    dirs = dirs.reshape(-1, 3)
+    world = dirs @ sensor_to_base[:3, :3].T
+    depth = 1.0 / -world[:, 2]  # flat ground at z = 0
+    pts = dirs * depth[:, None]
+    pts[:, 2] += rng.normal(0, 0.002, len(pts))
+    return pts.reshape(HEIGHT, WIDTH, 3).astype(np.float32), sensor_to_base
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+# ------------------------------------------------------------------------------------------
+# straightforward numpy reference: same rule, plainly written (float64, lexsort, unique)
+
+
+def reference_add(mapper: ElevationMapper, points, sensor_to_base, base_to_map, stamp_s) -> None:
+    cfg = mapper.config
+    sp = cfg.sensor_processor
+    m = mapper.raw_map
+    pts = points.reshape(-1, 3).astype(np.float64)
+    pts = pts[np.isfinite(pts).all(axis=1) & (np.linalg.norm(pts, axis=1) > 0)]
+    pts = pts[(pts[:, 2] >= sp.cutoff_min_depth) & (pts[:, 2] <= sp.cutoff_max_depth)]
+    t = base_to_map @ sensor_to_base
+    world = pts @ t[:3, :3].T + t[:3, 3]
+    sigma = sp.normal_factor_a + sp.normal_factor_b * (pts[:, 2] - sp.normal_factor_c) ** 2
+    lateral = sp.lateral_factor * pts[:, 2]
+    g = t[2, :3]
+    var = lateral**2 * (g[0] ** 2 + g[1] ** 2) + sigma**2 * g[2] ** 2
+    idx, inside = m.get_indices(world[:, :2])
+    idx, world, var = idx[inside], world[inside], var[inside]
+    cells = idx[:, 0] * int(m.size[1]) + idx[:, 1]
+    order = np.lexsort((world[:, 2], cells))
+    cells, z, var = cells[order], world[order, 2], var[order]
+    uniq, start = np.unique(cells, return_index=True)
+    thr = cfg.mahalanobis_distance_threshold
+    vfloor = np.maximum(var, cfg.min_variance)
+    split = np.zeros(len(cells), dtype=bool)
+    split[start] = True
+    split[1:] |= np.diff(z) > thr * np.sqrt(vfloor[1:] + vfloor[:-1])
+    cluster = np.cumsum(split)
+    ends = np.append(start[1:], len(cells)) - 1
+    top = np.repeat(cluster[ends], np.diff(np.append(start, len(cells))))
+    keep = cluster == top
+    group = np.repeat(np.arange(len(uniq)), np.diff(np.append(start, len(cells))))
+    info = np.bincount(group[keep], 1.0 / var[keep], len(uniq))
+    zsum = np.bincount(group[keep], z[keep] / var[keep], len(uniq))
+    mz, mv = zsum / info, 1.0 / info
+    e = m.get("elevation").reshape(-1)
+    v = m.get("variance").reshape(-1)
+    tm = m.get("time").reshape(-1)
+    h0, v0 = e[uniq].astype(np.float64), v[uniq].astype(np.float64)
+    valid = np.isfinite(h0) & np.isfinite(v0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gate = ~(np.abs(mz - h0) / np.sqrt(v0) > thr)
+    init, fuse = ~valid, valid & gate
+    new_e, new_v = h0.copy(), v0.copy()
+    new_e[init], new_v[init] = mz[init], mv[init]
+    new_e[fuse] = (v0[fuse] * mz[fuse] + mv[fuse] * h0[fuse]) / (v0[fuse] + mv[fuse])
+    new_v[fuse] = v0[fuse] * mv[fuse] / (v0[fuse] + mv[fuse])
+    recent = (stamp_s - tm[uniq]) <= cfg.scanning_duration
+    raise_ = valid & ~gate & recent & (mz >= h0)
+    new_e[raise_], new_v[raise_] = mz[raise_], mv[raise_]
+    e[uniq], v[uniq] = new_e, new_v
+    tm[uniq[init | fuse]] = stamp_s
+    v[v < cfg.min_variance] = cfg.min_variance
+    v[v > cfg.max_variance] = np.inf
+
+
+def reference_fuse(m) -> np.ndarray:
+    """Per-cell loop, numpy inside (the straightforward port of ElevationMap::fuse)."""
+    e = m.get_unwrapped("elevation")
+    hvx = m.get_unwrapped("horizontal_variance_x")
+    hvy = m.get_unwrapped("horizontal_variance_y")
+    r = m.resolution
+    n0, n1 = e.shape
+    out = np.full(e.shape, np.nan)
+    for i, j in zip(*np.nonzero(np.isfinite(e))):
+        s1, s2 = math.sqrt(hvx[i, j]), math.sqrt(hvy[i, j])
+        a = UNCERTAINTY_FACTOR * max(s1, s2) + r / math.sqrt(2)
+        k = int(a / r)
+        i0, i1, j0, j1 = max(0, i - k), min(n0, i + k + 1), max(0, j - k), min(n1, j + k + 1)
+        di, dj = np.meshgrid(np.arange(i0, i1) - i, np.arange(j0, j1) - j, indexing="ij")
+        dx, dy = np.abs(di * r), np.abs(dj * r)
+        inside = (dx / (UNCERTAINTY_FACTOR * s1 + r / math.sqrt(2))) ** 2 + (
+            dy / (UNCERTAINTY_FACTOR * s2 + r / math.sqrt(2))
+        ) ** 2 <= 1
+        w = (ndtr((dx + r / 2) / s1) - ndtr((dx - r / 2) / s1)) * (
+            ndtr((dy + r / 2) / s2) - ndtr((dy - r / 2) / s2)
+        )
+        block = e[i0:i1, j0:j1]
+        ok = inside & np.isfinite(block)
+        out[i, j] = np.sum(w[ok] * block[ok]) / np.sum(w[ok])
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15)
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    cfg = MappingConfig.from_dict(
+        {
+            "length_in_x": 2.5,
+            "length_in_y": 2.5,
+            "resolution": 0.01,
+            "enable_visibility_cleanup": False,
+            **sensor_preset("kinect_nguyen_et_al"),
+        }
+    )
+    frame, sensor_to_base = camera_frame(rng)
+    base = np.eye(4)
+    cov = np.zeros((6, 6))
+    mapper = ElevationMapper(cfg)
+    mapper.add_point_cloud(frame, 0, sensor_to_base, base, cov)  # a prior: the fused path
+    stamp = [1]
+
+    stage_times: dict[str, list[float]] = {}
+    totals = []
+    for _ in range(args.repeats):
+        stamp[0] += 50_000_000
+        t0 = time.perf_counter()
+        stats = mapper.add_point_cloud(frame, stamp[0], sensor_to_base, base, cov)
+        totals.append(time.perf_counter() - t0)
+        for key, value in stats.timings.items():
+            stage_times.setdefault(key, []).append(value)
+    print(
+        f"frame: {WIDTH}x{HEIGHT} = {stats.points_in} points, {stats.points_used} used, "
+        f"{stats.cells_updated} cells; map {cfg.length_in_x} x {cfg.length_in_y} m at "
+        f"{cfg.resolution} m ({int(mapper.raw_map.size[0])} x {int(mapper.raw_map.size[1])} cells)"
+    )
+    print(f"{'operation':34s} {'median ms':>10s} {'Mpoints/s':>10s} {'reference ms':>13s} {'ratio':>7s}")
+    n = stats.points_in
+    for key in ("filtering", "transform", "variance", "update", "clean", "motion"):
+        if key in stage_times:
+            ms = 1e3 * float(np.median(stage_times[key]))
+            print(f"  {key:32s} {ms:10.2f} {n / ms / 1e3:10.1f}")
+    total = 1e3 * float(np.median(totals))
+
+    ref_mapper = ElevationMapper(cfg)
+    ref_mapper.add_point_cloud(frame, 0, sensor_to_base, base, cov)
+    ref_stamp = [1]
+
+    def ref_call():
+        ref_stamp[0] += 50_000_000
+        reference_add(ref_mapper, frame, sensor_to_base, base, ref_stamp[0] * 1e-9)
+
+    ref_ms = 1e3 * median_time(ref_call, max(3, args.repeats // 3))
+    print(f"  {'add_point_cloud (all stages)':32s} {total:10.2f} {n / total / 1e3:10.1f} "
+          f"{ref_ms:13.2f} {ref_ms / total:7.2f}x")
+    meas = sum(1e3 * float(np.median(stage_times[k])) for k in ("update", "clean"))
+    print(f"  {'measurement update (update+clean)':32s} {meas:10.2f}   (target <= 8 ms)")
+    # cross-check: same rule, same numbers (one more frame into both)
+    stamp[0] += 50_000_000
+    mapper.add_point_cloud(frame, stamp[0], sensor_to_base, base, cov)
+    reference_add(ref_mapper, frame, sensor_to_base, base, (ref_stamp[0] + 50_000_000) * 1e-9)
+    a = mapper.raw_map.get("elevation")
+    b = ref_mapper.raw_map.get("elevation")
+    print(f"  cross-check: max |elevation − reference| = {np.nanmax(np.abs(a - b)):.2e} m")
+
+    # fusion of the full map: every cell valid at the minimum horizontal variance
+    full = ElevationMapper(cfg)
+    m = full.raw_map
+    m.get("elevation")[:] = rng.normal(0, 0.01, tuple(m.size))
+    m.get("variance")[:] = 1e-5
+    for name in ("horizontal_variance_x", "horizontal_variance_y"):
+        m.get(name)[:] = cfg.min_horizontal_variance_value
+    m.get("horizontal_variance_xy")[:] = 0.0
+    fuse_ms = 1e3 * median_time(full.fuse, max(3, args.repeats // 2))
+    t0 = time.perf_counter()
+    ref = reference_fuse(m)
+    ref_fuse_ms = 1e3 * (time.perf_counter() - t0)
+    cells = int(np.prod(m.size))
+    print(f"  {'fuse full map (' + str(cells) + ' cells)':32s} {fuse_ms:10.2f} "
+          f"{cells / fuse_ms / 1e3:10.2f} {ref_fuse_ms:13.1f} {ref_fuse_ms / fuse_ms:7.1f}x"
+          "   (target <= 30 ms; throughput in Mcells/s)")
+    diff = np.nanmax(np.abs(full.fuse().get_unwrapped("elevation") - ref))
+    print(f"  cross-check: max |fused − per-cell reference| = {diff:.2e} m")
+    fuse_frame_ms = 1e3 * median_time(mapper.fuse, max(3, args.repeats // 2))
+    print(f"  {'fuse map after the frames':32s} {fuse_frame_ms:10.2f}")
+
+
+if __name__ == "__main__":
+    main()
