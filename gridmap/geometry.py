@@ -45,6 +45,8 @@ __all__ = [
     "get_positions_from_indices",
     "get_submap_information",
     "get_submap_size_from_corner_indices",
+    "increment_index",
+    "increment_index_for_submap",
     "wrap_index_to_range",
 ]
 
@@ -578,6 +580,46 @@ def get_index_from_linear_index(
     k = operator.index(linear_index)
     n0, n1 = _size_pair(buffer_size)
     return _index_array(*divmod(k, n1)) if row_major else _index_array(k % n0, k // n0)
+
+
+def increment_index(
+    index: Sequence[int], buffer_size: Sequence[int], buffer_start_index: Sequence[int] = (0, 0)
+) -> np.ndarray | None:
+    """The next buffer index in unwrapped row-major order, or None after the last cell."""
+    i, j = _int_pair(index, "index")
+    n0, n1 = _size_pair(buffer_size)
+    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
+    u, v = (i - s0) % n0, (j - s1) % n1
+    if v + 1 < n1:
+        v += 1
+    else:
+        u, v = u + 1, 0
+    if u >= n0:
+        return None
+    return _index_array((u + s0) % n0, (v + s1) % n1)
+
+
+def increment_index_for_submap(
+    submap_index: Sequence[int],
+    submap_top_left_index: Sequence[int],
+    submap_buffer_size: Sequence[int],
+    buffer_size: Sequence[int],
+    buffer_start_index: Sequence[int] = (0, 0),
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Next (submap index, buffer index) walking a submap row by row, or None at its end."""
+    a, b = _int_pair(submap_index, "submap_index")
+    t0, t1 = _int_pair(submap_top_left_index, "submap_top_left_index")
+    m0, m1 = _int_pair(submap_buffer_size, "submap_buffer_size")
+    n0, n1 = _size_pair(buffer_size)
+    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
+    if b + 1 < m1:
+        b += 1
+    else:
+        a, b = a + 1, 0
+    if not (0 <= a < m0 and 0 <= b < m1):
+        return None
+    u, v = (t0 - s0) % n0 + a, (t1 - s1) % n1 + b
+    return _index_array(a, b), _index_array((u + s0) % n0, (v + s1) % n1)
 
 
 # --------------------------------------------------------------------------------------------
