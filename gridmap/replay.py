@@ -110,6 +110,7 @@ class ReplayOptions:
     stamps: str = "auto"
     pose_wait: float = 0.5
     rrd_max_points: int = 20_000
+    decimate: int = 1
     msg_paths: Sequence[Path | str] = ()
 
 
@@ -788,7 +789,10 @@ class Replay:
                 return
         with self._timed("decode cloud"):
             try:
-                cloud = pointcloud2_to_array(item.msg)
+                if self.options.decimate > 1:
+                    cloud = decimated_cloud(item.msg, self.options.decimate)
+                else:
+                    cloud = pointcloud2_to_array(item.msg)
             except GridMapError as error:
                 summary.skipped["bad_cloud"] += 1
                 self._warn(f"{item.topic} at {item.stamp} ns: {error}")
@@ -1097,6 +1101,23 @@ def _timed_iter(stream: Iterator[Any], summary: ReplaySummary, stage: str) -> It
         yield item
 
 
+def decimated_cloud(msg: Any, step: int) -> Any:
+    """Decode every ``step``-th row and column of an organized PointCloud2 (every step²-th
+    point of an unorganized one), without decoding the rest."""
+    from gridmap.io.pointcloud2 import pointcloud2_view, structured_to_pointcloud
+
+    view = pointcloud2_view(msg)
+    sub = view[::step, ::step] if view.shape[0] > 1 else view[:, :: step * step]
+    return structured_to_pointcloud(
+        sub,
+        frame_id=str(msg.header.frame_id),
+        stamp=time_to_ns(msg.header.stamp),
+        height=sub.shape[0],
+        width=sub.shape[1],
+        source="PointCloud2",
+    )
+
+
 def _nice_up(value: float) -> float:
     """The smallest of 1, 2, 5 × 10^k that is >= value."""
     exponent = math.floor(math.log10(value))
@@ -1145,6 +1166,8 @@ def replay(
         options = ReplayOptions(**kwargs)
     elif kwargs:
         options = dataclasses.replace(options, **kwargs)
+    if options.decimate < 1:
+        raise ConfigError(f"--decimate must be >= 1, got {options.decimate}")
     if options.stamps not in ("auto", "header", "log"):
         raise ConfigError(f"unknown stamps choice {options.stamps!r}; choose auto, header or log")
     if options.storage not in ("mcap", "sqlite3"):

@@ -148,6 +148,13 @@ class ConsoleProgress(Progress):
     help="How far [s] a cloud may lie outside the poses and still use the nearest one.",
 )
 @click.option(
+    "--decimate",
+    type=click.IntRange(1),
+    default=1,
+    show_default=True,
+    help="Use every N-th row and column of organized clouds (every N²-th point otherwise).",
+)
+@click.option(
     "--stamps",
     type=click.Choice(["auto", "header", "log"]),
     default="auto",
@@ -182,6 +189,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
     map_frame: str | None,
     base_frame: str | None,
     pose_tolerance: float,
+    decimate: int,
     stamps: str,
     msg_path: tuple[Path, ...],
     quiet: bool,
@@ -215,6 +223,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
         base_frame=base_frame,
         pose_tolerance=pose_tolerance,
         stamps=stamps,
+        decimate=decimate,
         msg_paths=msg_path,
     )
     err = sys.stderr

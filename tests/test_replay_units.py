@@ -139,3 +139,26 @@ def test_progress_bar_on_a_terminal_and_lines_in_ci():
     assert "\r" not in stream.getvalue()
     assert 10 <= len(out) <= 12  # about one line per tenth
     assert out[-1].startswith("replay: 100/100 frames")
+
+
+def test_decimated_cloud_takes_every_nth_row_and_column():
+    from gridmap.io.pointcloud2 import array_to_pointcloud2
+    from gridmap.io.typestore import get_typestore
+    from gridmap.replay import decimated_cloud
+
+    rng = np.random.default_rng(1)
+    organized = rng.normal(size=(6, 8, 3)).astype(np.float32)
+    organized[2, 2] = np.nan  # a no-return pixel among the kept ones stays out
+    store = get_typestore(1)
+    msg = array_to_pointcloud2(store, organized, frame_id="cam", stamp=5 * S)
+    cloud = decimated_cloud(msg, 2)
+    expected = organized[::2, ::2].reshape(-1, 3)
+    expected = expected[np.isfinite(expected).all(axis=1)]
+    assert len(expected) == 11
+    np.testing.assert_array_equal(cloud.xyz, expected)
+    assert (cloud.height, cloud.width, cloud.frame_id, cloud.stamp) == (3, 4, "cam", 5 * S)
+    flat = array_to_pointcloud2(store, organized.reshape(-1, 3))
+    np.testing.assert_array_equal(
+        decimated_cloud(flat, 2).xyz,
+        organized.reshape(-1, 3)[::4][np.isfinite(organized.reshape(-1, 3)[::4]).all(axis=1)],
+    )
