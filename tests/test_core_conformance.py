@@ -295,3 +295,196 @@ def test_index_from_linear_index():
     assert tuple(g.get_index_from_linear_index(2, (8, 5))) == (2, 0)
     assert tuple(g.get_index_from_linear_index(8, (8, 5))) == (0, 1)
     assert tuple(g.get_index_from_linear_index(39, (8, 5))) == (7, 4)
+
+
+# ---------------------------------------------------------------------------------------------
+# GridMapTest expectations
+
+from gridmap import GridMap  # noqa: E402
+
+
+def test_grid_map_move_regions_and_validity():
+    m = GridMap()
+    m.set_geometry((8.1, 5.1), 1.0, (0.0, 0.0))  # 8×5 cells
+    m.add("layer", 0.0)
+    m.set_basic_layers(m.layers)
+    regions = m.move((-3.0, -2.0))
+    assert tuple(m.start_index) == (3, 2)
+    expected = np.zeros((8, 5), dtype=bool)
+    expected[3:, 2:] = True
+    valid = np.array([[m.is_valid((i, j)) for j in range(5)] for i in range(8)])
+    assert np.array_equal(valid, expected)
+    assert regions == [BufferRegion((0, 0), (3, 5)), BufferRegion((0, 0), (8, 2))]
+
+
+def test_grid_map_transform_quarter_turn():
+    m = GridMap()
+    m.set_geometry((1.0, 2.0), 0.1, (0.0, 0.0))
+    m.add("height", 0.0)
+    m.set_basic_layers(m.layers)
+    m["height"][0, 0] = 1.0
+    t = np.eye(4)
+    t[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]
+    out = m.get_transformed_map(t, "height", m.frame_id, 0.25)
+    assert out.length[1] == pytest.approx(m.length[0], abs=1e-6)
+    assert out.length[0] == pytest.approx(m.length[1], abs=1e-6)
+    assert out["height"].size == m["height"].size
+    assert out["height"][19, 0] == m["height"][0, 0]
+
+
+def test_grid_map_clip_to_map():
+    m = GridMap(["a", "b"])
+    m.set_geometry((1.0, 1.0), 0.1, (0.5, 0.5))
+    assert m.get_closest_position_in_map((0.4, 0.3)) == pytest.approx((0.4, 0.3), abs=1e-6)
+    assert not m.is_inside((1.0, 2.0))
+    assert m.is_inside(m.get_closest_position_in_map((1.0, 2.0)))
+
+
+@pytest.mark.parametrize(
+    ("outside", "position", "index"),
+    [
+        ((1.0, 1.0), (0.5, 0.5), (0, 0)),
+        ((1.0, 0.0), (0.5, 0.0), (0, 10)),
+        ((1.0, -1.0), (0.5, -0.5), (0, 19)),
+        ((0.0, 1.0), (0.0, 0.5), (10, 0)),
+        ((0.0, -1.0), (0.0, -0.5), (10, 19)),
+        ((-1.0, 1.0), (-0.5, 0.5), (19, 0)),
+        ((-1.0, 0.0), (-0.5, 0.0), (19, 10)),
+        ((-1.0, -1.0), (-0.5, -0.5), (19, 19)),
+    ],
+)
+def test_grid_map_clip_to_map_edges(outside, position, index):
+    m = GridMap(["types"])
+    m.set_geometry((1.0, 1.0), 0.05, (0.0, 0.0))
+    closest = m.get_closest_position_in_map(outside)
+    assert closest == pytest.approx(position, abs=4 * EPS)
+    assert tuple(m.get_index(closest)) == index
+
+
+def test_add_data_from_extend_aligned():
+    m1, m2 = GridMap(), GridMap()
+    m1.set_geometry((5.1, 5.1), 1.0, (0.0, 0.0))
+    m1.add("zero", 0.0)
+    m1.add("one", 1.0)
+    m1.set_basic_layers(m1.layers)
+    m2.set_geometry((3.1, 3.1), 1.0, (2.0, 2.0))
+    m2.add("one", 1.1)
+    m2.add("two", 2.0)
+    m2.set_basic_layers(m1.layers)
+    m1.add_data_from(m2, True, True, True)
+    assert m1.exists("two")
+    assert m1.is_inside((3.0, 3.0))
+    assert tuple(m1.length) == (6.0, 6.0)
+    assert tuple(m1.position) == (0.5, 0.5)
+    assert m1.at_position("one", (2, 2)) == pytest.approx(1.1, abs=1e-4)
+    assert m1.at_position("one", (-2, -2)) == 1.0
+    assert m1.at_position("zero", (0.0, 0.0)) == 0.0
+
+
+def test_add_data_from_extend_not_aligned():
+    m1, m2 = GridMap(), GridMap()
+    m1.set_geometry((6.1, 6.1), 1.0, (0.0, 0.0))
+    m1.add("nan")
+    m1.add("one", 1.0)
+    m1.add("zero", 0.0)
+    m1.set_basic_layers(m1.layers)
+    m2.set_geometry((3.1, 3.1), 1.0, (3.2, 3.2))
+    m2.add("nan", 1.0)
+    m2.add("one", 1.1)
+    m2.add("two", 2.0)
+    m2.set_basic_layers(m1.layers)
+    m1.add_data_from(m2, True, False, False, ["nan"])
+    index = m1.get_index((-2, -2))
+    assert not m1.exists("two")
+    assert m1.is_inside((4.0, 4.0))
+    assert tuple(m1.length) == (8.0, 8.0)
+    assert tuple(m1.position) == (1.0, 1.0)
+    assert not m1.is_valid(index, "nan")
+    assert m1.at_position("one", (0.0, 0.0)) == 1.0
+    assert m1.at_position("nan", (3.0, 3.0)) == 1.0
+
+
+def test_add_data_from_copy_data():
+    m1, m2 = GridMap(), GridMap()
+    m1.set_geometry((5.1, 5.1), 1.0, (0.0, 0.0))
+    m1.add("zero", 0.0)
+    m1.add("one")
+    m1.set_basic_layers(m1.layers)
+    m2.set_geometry((3.1, 3.1), 1.0, (2.0, 2.0))
+    m2.add("one", 1.0)
+    m2.add("two", 2.0)
+    m2.set_basic_layers(m1.layers)
+    m1.add_data_from(m2, False, False, True)
+    index = m1.get_index((-2, -2))
+    assert m1.exists("two")
+    assert not m1.is_inside((3.0, 3.0))
+    assert tuple(m1.length) == (5.0, 5.0)
+    assert tuple(m1.position) == (0.0, 0.0)
+    assert m1.at_position("one", (2, 2)) == 1.0
+    assert not m1.is_valid(index, "one")
+    assert m1.at_position("zero", (0.0, 0.0)) == 0.0
+
+
+def _types_map():
+    m = GridMap(["types"])
+    m.set_geometry((3.0, 3.0), 1.0, (0.0, 0.0))
+    m["types"][:] = [[0.5, 3.8, 2.0], [2.1, 1.0, 2.0], [1.0, 2.0, 2.0]]
+    return m
+
+
+def test_value_at_position_nearest():
+    m = _types_map()
+    assert m.at_position("types", (1.35, -0.4)) == float(np.float32(3.8))
+    assert m.at_position("types", (-0.3, 0.0)) == 1.0
+
+
+def test_value_at_position_linear():
+    m = _types_map()
+    assert m.at_position("types", (-0.5, -1.2), "linear") == 2.0  # near the border: nearest
+    assert m.at_position("types", (-0.5, 0.0), "linear") == 1.5
+    assert m.at_position("types", (0.69, 0.38), "linear") == pytest.approx(2.19632, abs=1e-6)
+    vec = m.at_positions("types", [(-0.5, -1.2), (-0.5, 0.0), (0.69, 0.38)], "linear")
+    assert vec.tolist() == pytest.approx([2.0, 1.5, 2.19632], abs=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------
+# Cubic(Convolution)InterpolationTest: analytic worlds, 3 cells away from the edges, |err| < 1e-3
+
+WORLDS = {
+    "flat": ((2.0, 2.0), 0.1, lambda x, y: 0.0 * x),
+    "rational": ((3.0, 3.0), 0.01, lambda x, y: 7.0 / (1 + (x - 0.4) ** 2 + (y + 1.1) ** 2)),
+    "saddle": ((3.0, 3.0), 0.1, lambda x, y: x * x - y * y),
+    "second_order": ((3.0, 3.0), 0.1, lambda x, y: -x * x - y * y + 2.0 * x * y + x * x * y * y),
+    "sine": (
+        (3.0, 3.0),
+        0.01,
+        lambda x, y: np.cos(1.3 * x) + np.sin(3.1 * y) + np.cos(0.4 * x) + np.sin(2.2 * y),
+    ),
+    "tanh": ((2.5, 2.5), 0.02, lambda x, y: np.tanh(1.7 * x) + 0.0 * y),
+    "gaussian": (
+        (3.0, 3.0),
+        0.02,
+        lambda x, y: (
+            2.0 * np.exp(-((x - 0.5) ** 2) / 0.6 - (y + 0.2) ** 2 / 2.0)
+            - 1.5 * np.exp(-((x + 1.0) ** 2) / 4.0 - (y - 1.0) ** 2 / 0.4)
+        ),
+    ),
+}
+
+
+@pytest.mark.parametrize("world", sorted(WORLDS))
+@pytest.mark.parametrize("method", ["cubic", "cubic_convolution"])
+@pytest.mark.parametrize("moved", [False, True])
+def test_cubic_worlds(world, method, moved):
+    length, resolution, fn = WORLDS[world]
+    m = GridMap(["z"])
+    m.set_geometry(length, resolution, (0.0, 0.0))
+    if moved:  # same geometry on a wrapped buffer
+        m.set_start_index((m.size[0] // 3, m.size[1] // 5))
+    x, y = m.cell_positions()
+    m["z"][:] = fn(x, y)
+    rng = np.random.default_rng(7)
+    dim = m.length / 2.0 - 3.0 * resolution
+    pts = rng.uniform(-dim, dim, (1000, 2))
+    got = m.at_positions("z", pts, method)
+    assert np.abs(got - fn(pts[:, 0], pts[:, 1])).max() < 1e-3
