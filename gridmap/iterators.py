@@ -608,10 +608,14 @@ class LineIterator(_CellIterator):
         increment = step_length * (delta / norm)
         position = start
         chunk = 256
-        max_steps = int(norm / step_length) + 2  # the end is reached within this many steps
+        # Within this many steps the walk passes the end. (grid_map keeps walking when the end
+        # is closer to the start than rounding; the segment has then missed the map.)
+        max_steps = int(norm / step_length) + 2
+        chunk = min(chunk, max_steps)
         done = 0
-        while done <= max_steps:
-            steps = np.empty((chunk + 1, 2))
+        while done < max_steps:
+            count = min(chunk, max_steps - done)
+            steps = np.empty((count + 1, 2))
             steps[0] = position
             steps[1:] = increment
             walk = np.add.accumulate(steps, axis=0)[1:]  # sequential sums, as the C++ loop
@@ -623,7 +627,7 @@ class LineIterator(_CellIterator):
                 first = int(events[0])
                 return None if fails[first] else self._buffer_index_of(walk[first])
             position = walk[-1]
-            done += chunk
+            done += count
             chunk = min(chunk * 4, 1 << 20)
         return None
 

@@ -610,3 +610,87 @@ def test_values_from_grid_map_unit_tests() -> None:
     assert list(SubmapIterator(sub, (6, 3), (2, 4))) == [
         (6, 3), (6, 4), (6, 0), (6, 1), (7, 3), (7, 4), (7, 0), (7, 1),
     ]  # fmt: skip
+
+
+def reference_limited_index(m: GridMap, start, end):
+    """grid_map's getIndexLimitedToMapRange as a plain loop (None when it fails)."""
+    eps = np.finfo(float).eps
+    p = np.array(start, dtype=float)
+    end = np.array(end, dtype=float)
+    delta = end - p
+    norm = math.sqrt(delta[0] ** 2 + delta[1] ** 2)
+    step = m.resolution - eps
+    # Past the end the C++ loop would run forever (start outside, end a hair away): a miss.
+    for _ in range(int(norm / step) + 3):
+        if m.is_inside(p):
+            return tuple(int(v) for v in m.get_index(p))
+        if norm == 0.0:
+            return None
+        p = p + step * (delta / norm)
+        rest = end - p
+        if math.sqrt(rest[0] ** 2 + rest[1] ** 2) < step:
+            return None
+    return None
+
+
+@regions_settings
+@given(st.data())
+def test_line_from_positions_equals_reference_loop(data) -> None:
+    m = data.draw(maps())
+    a = (coordinate_near(m, data.draw, 0), coordinate_near(m, data.draw, 1))
+    b = (coordinate_near(m, data.draw, 0), coordinate_near(m, data.draw, 1))
+    if data.draw(st.booleans()):  # from far away
+        a = (a[0] * 7.0 + 3.0, a[1] * -5.0)
+    first = reference_limited_index(m, a, b)
+    last = None if first is None else reference_limited_index(m, b, a)
+    if first is None or last is None:
+        with pytest.raises(ValueError, match="does not cross the map"):
+            LineIterator(m, a, b)
+        return
+    it = LineIterator(m, a, b)
+    start, size = m.start_index, m.size
+    ua = tuple((np.array(first) - start) % size)
+    ub = tuple((np.array(last) - start) % size)
+    expected = [tuple(int(v) for v in (np.array(c) + start) % size)
+                for c in reference_bresenham(ua, ub)]  # fmt: skip
+    assert list(it) == expected
+
+
+@regions_settings
+@given(st.data())
+def test_sliding_window_equals_brute_force(data) -> None:
+    m = data.draw(maps())
+    n0, n1 = (int(v) for v in m.size)
+    values = data.draw(st.lists(st.sampled_from([0.0, 1.5, -2.0, np.nan]), min_size=n0 * n1,
+                                max_size=n0 * n1))  # fmt: skip
+    m["a"][:] = np.array(values, dtype=np.float32).reshape(n0, n1)
+    edge = data.draw(st.sampled_from(["crop", "inside", "empty", "mean"]))
+    size = data.draw(st.sampled_from([1, 3, 5]))
+    k = size // 2
+    grid = m.get_unwrapped("a")
+    padded = np.full((n0 + 2 * k, n1 + 2 * k), np.nan, dtype=np.float32)
+    padded[k : k + n0, k : k + n1] = grid
+    present = np.zeros_like(padded, dtype=bool)
+    present[k : k + n0, k : k + n1] = True
+    got = list(SlidingWindowIterator(m, "a", edge, size))
+    expected_cells = [
+        c for c in GridMapIterator(m)
+        if edge != "inside"
+        or all(k <= u < n - k for u, n in zip((np.array(c) - m.start_index) % m.size,
+                                               (n0, n1), strict=True))
+    ]  # fmt: skip
+    assert [c for c, _ in got] == expected_cells
+    for cell, window in got:
+        u0, u1 = (int(v) for v in (np.array(cell) - m.start_index) % m.size)
+        full = padded[u0 : u0 + size, u1 : u1 + size]
+        inside = present[u0 : u0 + size, u1 : u1 + size]
+        if edge in ("crop", "inside"):
+            rows, cols = np.nonzero(inside.any(axis=1))[0], np.nonzero(inside.any(axis=0))[0]
+            expected = full[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+        elif edge == "empty":
+            expected = full
+        else:
+            finite = full[inside & np.isfinite(full)]
+            fill = finite.mean() if finite.size else np.nan
+            expected = np.where(inside, full, np.float32(fill))
+        np.testing.assert_allclose(window, expected, rtol=1e-6, equal_nan=True)
