@@ -2,6 +2,8 @@
 
 Usage: python benchmarks/replay.py [--duration 10] [--repeats 3] [--cache DIR] [--outputs]
 
+``decimate N`` rows use every N-th row and column of each depth image (``--decimate``).
+
 The log is simulated once and cached (it is large: ~3.7 MB per frame). Each configuration is
 replayed ``repeats`` times; the table shows the median wall time, frames/s, the multiple of real
 time (log seconds per wall second) and each stage's share. The reference rows measured in the
@@ -57,14 +59,16 @@ def read_only(log: Path) -> tuple[float, int]:
     return time.perf_counter() - t0, frames
 
 
-def run(log: Path, out: Path, outputs: str) -> object:
+def run(log: Path, out: Path, name: str) -> object:
     from gridmap.replay import replay
 
     kwargs: dict = {"log": log, "config": CONFIG, "overwrite": True, "fuse_rate": 1.0}
-    if "bag" in outputs:
+    if "bag" in name:
         kwargs["bag"] = out / "maps.bag"
-    if "rrd" in outputs:
+    if "rrd" in name:
         kwargs["rrd"] = out / "replay.rrd"
+    if "decimate" in name:
+        kwargs["decimate"] = int(name.rsplit(" ", 1)[1])
     return replay(**kwargs)
 
 
@@ -85,7 +89,9 @@ def main() -> None:
     read_time = statistics.median(r[0] for r in reads)
     frames = reads[0][1]
     rows.append(("read only (reference)", read_time, frames, args.duration, {}))
-    configs = ["map only"] + (["map + bag", "map + rrd"] if args.outputs else [])
+    configs = ["map only", "map, decimate 2", "map, decimate 4"]
+    if args.outputs:
+        configs += ["map + bag", "map + rrd", "map + rrd, decimate 4"]
     for name in configs:
         summaries = [run(log, out, name) for _ in range(args.repeats)]
         walls = [s.wall_seconds for s in summaries]

@@ -19,6 +19,7 @@ nothing useful can be made (no clouds at all, no pose source, no frame could be 
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import dataclasses
 import logging
@@ -31,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from gridmap.errors import ConfigError, GridMapError, LogReadError
 from gridmap.io.typestore import time_to_ns
@@ -215,9 +215,9 @@ class PoseTrack:
 
     def __init__(self, keep_ns: int = 30 * _NS) -> None:
         self.keep_ns = keep_ns
-        self._stamps: deque[int] = deque()
-        self._poses: deque[np.ndarray] = deque()
-        self._covs: deque[np.ndarray | None] = deque()
+        self._stamps: list[int] = []
+        self._poses: list[np.ndarray] = []
+        self._covs: list[np.ndarray | None] = []
         self.first_stamp: int | None = None
 
     def __len__(self) -> int:
@@ -230,30 +230,21 @@ class PoseTrack:
 
     def add(self, stamp: int, pose: np.ndarray, covariance: np.ndarray | None = None) -> None:
         """Add a sample (samples older than the newest are inserted in order)."""
+        stamp = int(stamp)
         if self.first_stamp is None or stamp < self.first_stamp:
             self.first_stamp = stamp
-        if self._stamps and stamp < self._stamps[-1]:
-            items = sorted(
-                [
-                    *zip(self._stamps, self._poses, self._covs, strict=True),
-                    (stamp, pose, covariance),
-                ],
-                key=lambda item: item[0],
-            )
-            self._stamps = deque(i[0] for i in items)
-            self._poses = deque(i[1] for i in items)
-            self._covs = deque(i[2] for i in items)
-        elif self._stamps and stamp == self._stamps[-1]:
-            self._poses[-1], self._covs[-1] = pose, covariance
+        k = bisect.bisect_left(self._stamps, stamp)
+        if k < len(self._stamps) and self._stamps[k] == stamp:
+            self._poses[k], self._covs[k] = pose, covariance
         else:
-            self._stamps.append(stamp)
-            self._poses.append(pose)
-            self._covs.append(covariance)
-        # Keep at least two samples so interpolation right behind the newest still works.
-        while len(self._stamps) > 2 and self._stamps[1] < self._stamps[-1] - self.keep_ns:
-            self._stamps.popleft()
-            self._poses.popleft()
-            self._covs.popleft()
+            self._stamps.insert(k, stamp)
+            self._poses.insert(k, pose)
+            self._covs.insert(k, covariance)
+        # Prune in batches (amortized O(1)); keep two samples so the newest can be bracketed.
+        old = bisect.bisect_left(self._stamps, self._stamps[-1] - self.keep_ns) - 1
+        if old > 0 and old >= len(self._stamps) // 2:
+            old = min(old, len(self._stamps) - 2)
+            del self._stamps[:old], self._poses[:old], self._covs[:old]
 
     def lookup(self, stamp: int, tolerance_ns: int) -> tuple[np.ndarray, np.ndarray | None] | str:
         """The pose at ``stamp``, or a skip reason (see :data:`SKIP_REASONS`).
@@ -262,9 +253,11 @@ class PoseTrack:
         within ``tolerance_ns``. Across a gap longer than max(1 s, 2·tolerance) only stamps
         within the tolerance of either end are served.
         """
-        if not self._stamps:
-            return "no_pose_yet"
+        from gridmap.io.transforms import matrix_to_quaternion, quaternion_to_matrix, slerp
+
         stamps = self._stamps
+        if not stamps:
+            return "no_pose_yet"
         if stamp <= stamps[0]:
             if stamps[0] - stamp <= tolerance_ns:
                 return self._poses[0], self._covs[0]
@@ -273,8 +266,10 @@ class PoseTrack:
             if stamp - stamps[-1] <= tolerance_ns:
                 return self._poses[-1], self._covs[-1]
             return "no_pose"
-        k = int(np.searchsorted(np.fromiter(stamps, dtype=np.int64), stamp))
+        k = bisect.bisect_left(stamps, stamp)
         t0, t1 = stamps[k - 1], stamps[k]
+        if stamp == t1:
+            return self._poses[k], self._covs[k]
         # A dropout in the pose stream: interpolate across at most a second (or twice the
         # tolerance); farther into a longer gap the pose is unknown.
         if t1 - t0 > max(_NS, 2 * tolerance_ns) and min(stamp - t0, t1 - stamp) > tolerance_ns:
@@ -283,8 +278,8 @@ class PoseTrack:
         p0, p1 = self._poses[k - 1], self._poses[k]
         pose = np.eye(4)
         pose[:3, 3] = (1 - w) * p0[:3, 3] + w * p1[:3, 3]
-        rotations = Rotation.from_matrix(np.stack([p0[:3, :3], p1[:3, :3]]))
-        pose[:3, :3] = Slerp([0.0, 1.0], rotations)([w]).as_matrix()[0]
+        q = slerp(matrix_to_quaternion(p0[:3, :3]), matrix_to_quaternion(p1[:3, :3]), w)
+        pose[:3, :3] = quaternion_to_matrix(q)
         c0, c1 = self._covs[k - 1], self._covs[k]
         cov = None if c0 is None or c1 is None else (1 - w) * c0 + w * c1
         return pose, cov

@@ -74,7 +74,7 @@ def test_history_is_pruned_so_memory_stays_bounded():
     track = PoseTrack(keep_ns=2 * S)
     for k in range(1000):
         track.add(k * S // 10, pose(k * 0.01))
-    assert len(track) <= 2 * 10 + 2
+    assert len(track) <= 2 * (2 * 10) + 2  # pruned in batches: at most twice the window
     # Out-of-order samples are inserted in order.
     track.add(99 * S + S // 20, pose(9.905))
     np.testing.assert_allclose(track.lookup(99 * S + S // 20, 0)[0][0, 3], 9.905)
