@@ -120,7 +120,7 @@ def reference_fuse(m) -> np.ndarray:
     r = m.resolution
     n0, n1 = e.shape
     out = np.full(e.shape, np.nan)
-    for i, j in zip(*np.nonzero(np.isfinite(e))):
+    for i, j in zip(*np.nonzero(np.isfinite(e)), strict=True):
         s1, s2 = math.sqrt(hvx[i, j]), math.sqrt(hvy[i, j])
         a = UNCERTAINTY_FACTOR * max(s1, s2) + r / math.sqrt(2)
         k = int(a / r)
@@ -174,7 +174,10 @@ def main() -> None:
         f"{stats.cells_updated} cells; map {cfg.length_in_x} x {cfg.length_in_y} m at "
         f"{cfg.resolution} m ({int(mapper.raw_map.size[0])} x {int(mapper.raw_map.size[1])} cells)"
     )
-    print(f"{'operation':34s} {'median ms':>10s} {'Mpoints/s':>10s} {'reference ms':>13s} {'ratio':>7s}")
+    print(
+        f"{'operation':34s} {'median ms':>10s} {'Mpoints/s':>10s} "
+        f"{'reference ms':>13s} {'ratio':>7s}"
+    )
     n = stats.points_in
     for key in ("filtering", "transform", "variance", "update", "clean", "motion"):
         if key in stage_times:
@@ -191,8 +194,10 @@ def main() -> None:
         reference_add(ref_mapper, frame, sensor_to_base, base, ref_stamp[0] * 1e-9)
 
     ref_ms = 1e3 * median_time(ref_call, max(3, args.repeats // 3))
-    print(f"  {'add_point_cloud (all stages)':32s} {total:10.2f} {n / total / 1e3:10.1f} "
-          f"{ref_ms:13.2f} {ref_ms / total:7.2f}x")
+    print(
+        f"  {'add_point_cloud (all stages)':32s} {total:10.2f} {n / total / 1e3:10.1f} "
+        f"{ref_ms:13.2f} {ref_ms / total:7.2f}x"
+    )
     meas = sum(1e3 * float(np.median(stage_times[k])) for k in ("update", "clean"))
     print(f"  {'measurement update (update+clean)':32s} {meas:10.2f}   (target <= 8 ms)")
     # cross-check: same rule, same numbers (one more frame into both)
@@ -216,9 +221,11 @@ def main() -> None:
     ref = reference_fuse(m)
     ref_fuse_ms = 1e3 * (time.perf_counter() - t0)
     cells = int(np.prod(m.size))
-    print(f"  {'fuse full map (' + str(cells) + ' cells)':32s} {fuse_ms:10.2f} "
-          f"{cells / fuse_ms / 1e3:10.2f} {ref_fuse_ms:13.1f} {ref_fuse_ms / fuse_ms:7.1f}x"
-          "   (target <= 30 ms; throughput in Mcells/s)")
+    print(
+        f"  {'fuse full map (' + str(cells) + ' cells)':32s} {fuse_ms:10.2f} "
+        f"{cells / fuse_ms / 1e3:10.2f} {ref_fuse_ms:13.1f} {ref_fuse_ms / fuse_ms:7.1f}x"
+        "   (target <= 30 ms; throughput in Mcells/s)"
+    )
     diff = np.nanmax(np.abs(full.fuse().get_unwrapped("elevation") - ref))
     print(f"  cross-check: max |fused − per-cell reference| = {diff:.2e} m")
     fuse_frame_ms = 1e3 * median_time(mapper.fuse, max(3, args.repeats // 2))

@@ -34,7 +34,9 @@ def _render(base_to_map, sensor_to_base, width=240, height=180, f=200.0):
     sensor_to_map = base_to_map @ sensor_to_base
     rot, origin = sensor_to_map[:3, :3], sensor_to_map[:3, 3]
     u, v = np.meshgrid(np.arange(width), np.arange(height))
-    dirs = np.stack([(u - width / 2) / f, (v - height / 2) / f, np.ones(u.shape)], -1).reshape(-1, 3)
+    dirs = np.stack([(u - width / 2) / f, (v - height / 2) / f, np.ones(u.shape)], -1).reshape(
+        -1, 3
+    )
     world_dirs = dirs @ rot.T
     lo = np.zeros(len(dirs))
     hi = (origin[2] + 0.2) / -world_dirs[:, 2]  # reaches z = −0.2, below all terrain
@@ -55,15 +57,23 @@ def test_fused_map_accuracy_and_calibration(capsys):
     results = {}
     for min_variance in (MappingConfig().min_variance, 1e-8):
         cfg = MappingConfig(
-            length_in_x=2.0, length_in_y=2.0, resolution=0.02, min_variance=min_variance,
-            sensor_processor=sp, enable_visibility_cleanup=False,
+            length_in_x=2.0,
+            length_in_y=2.0,
+            resolution=0.02,
+            min_variance=min_variance,
+            sensor_processor=sp,
+            enable_visibility_cleanup=False,
         )
         mapper = ElevationMapper(cfg)
         sensor_to_base = np.eye(4)
         sensor_to_base[:3, :3] = _camera_rotation(math.radians(50))
         sensor_to_base[:3, 3] = (0.0, 0.0, 0.9)
-        a, b, c, lat = (sp["normal_factor_a"], sp["normal_factor_b"], sp["normal_factor_c"],
-                        sp["lateral_factor"])
+        a, b, c, lat = (
+            sp["normal_factor_a"],
+            sp["normal_factor_b"],
+            sp["normal_factor_c"],
+            sp["lateral_factor"],
+        )
         local = np.random.default_rng(42)
         for k in range(6):
             base = np.eye(4)
@@ -73,7 +83,10 @@ def test_fused_map_accuracy_and_calibration(capsys):
             sigma_n = a + b * (z - c) ** 2
             noise = local.normal(size=pts.shape) * np.stack([lat * z, lat * z, sigma_n], axis=1)
             stats = mapper.add_point_cloud(
-                (pts + noise).astype(np.float32), int(k * 0.2e9), sensor_to_base, base,
+                (pts + noise).astype(np.float32),
+                int(k * 0.2e9),
+                sensor_to_base,
+                base,
                 np.zeros((6, 6)),
             )
             assert stats.points_used > 0
@@ -83,11 +96,15 @@ def test_fused_map_accuracy_and_calibration(capsys):
         e = fused.get("elevation")
         ok = np.isfinite(e)
         err = e[ok] - truth[ok]
-        inside = (truth[ok] >= fused.get("lower_bound")[ok]) & (truth[ok] <= fused.get("upper_bound")[ok])
+        inside = (truth[ok] >= fused.get("lower_bound")[ok]) & (
+            truth[ok] <= fused.get("upper_bound")[ok]
+        )
         raw = mapper.raw_map
         z_raw = (raw.get("elevation")[ok] - truth[ok]) / np.sqrt(raw.get("variance")[ok])
         results[min_variance] = (
-            float(np.sqrt(np.mean(err**2))), float(inside.mean()), int(ok.sum()),
+            float(np.sqrt(np.mean(err**2))),
+            float(inside.mean()),
+            int(ok.sum()),
             float(np.std(z_raw)),
             float(np.mean(np.abs(z_raw) <= 2.0)),
         )

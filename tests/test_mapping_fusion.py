@@ -18,22 +18,29 @@ def _phi(x: float) -> float:
     return 0.5 * (1.0 + math.erf(x / math.sqrt(2.0)))
 
 
-def _arrays(n0=7, n1=7, elevation=0.0, variance=1e-4, hv=MIN_HV, hvxy=0.0):
+def _arrays(n0=7, n1=7, *, elevation=0.0, variance=1e-4, hv=MIN_HV, hvxy=0.0):
     shape = (n0, n1)
-    return dict(
-        elevation=np.full(shape, elevation, dtype=np.float32),
-        variance=np.full(shape, variance, dtype=np.float32),
-        hvx=np.full(shape, hv, dtype=np.float32),
-        hvy=np.full(shape, hv, dtype=np.float32),
-        hvxy=np.full(shape, hvxy, dtype=np.float32),
-        color=np.zeros(shape, dtype=np.float32),
-    )
+    return {
+        "elevation": np.full(shape, elevation, dtype=np.float32),
+        "variance": np.full(shape, variance, dtype=np.float32),
+        "hvx": np.full(shape, hv, dtype=np.float32),
+        "hvy": np.full(shape, hv, dtype=np.float32),
+        "hvxy": np.full(shape, hvxy, dtype=np.float32),
+        "color": np.zeros(shape, dtype=np.float32),
+    }
 
 
 def _fuse(a, target=None, compute_variance=False):
     return fuse_layers(
-        a["elevation"], a["variance"], a["hvx"], a["hvy"], a["hvxy"], a["color"], R, target,
-        compute_variance,
+        a["elevation"],
+        a["variance"],
+        a["hvx"],
+        a["hvy"],
+        a["hvxy"],
+        color=a["color"],
+        resolution=R,
+        target=target,
+        compute_variance=compute_variance,
     )
 
 
@@ -47,7 +54,12 @@ def test_three_by_three_weights_at_minimum_horizontal_variance():
     w_edge = centre_1d * side_1d / total
     w_corner = side_1d**2 / total
     assert (round(w_centre, 4), round(w_edge, 4), round(w_corner, 4)) == (0.4686, 0.1080, 0.0249)
-    for (di, dj), expected in (((0, 0), w_centre), ((1, 0), w_edge), ((0, -1), w_edge), ((1, 1), w_corner)):
+    for (di, dj), expected in (
+        ((0, 0), w_centre),
+        ((1, 0), w_edge),
+        ((0, -1), w_edge),
+        ((1, 1), w_corner),
+    ):
         a = _arrays()
         a["elevation"][3 + di, 3 + dj] = 1.0  # indicator: the fused centre is that cell's weight
         fused = _fuse(a)
@@ -97,7 +109,7 @@ def test_weighted_quantile_matches_the_original_class():
         got = weighted_quantile_rows(values, weights, mask, prob)
         for k in range(200):
             ref = _ReferenceECDF()
-            for v, w, m in zip(values[k], weights[k], mask[k]):
+            for v, w, m in zip(values[k], weights[k], mask[k], strict=True):
                 if m:
                     ref.add(float(v), float(w))
             assert got[k] == pytest.approx(ref.quantile(prob), abs=1e-12), (k, prob)
@@ -200,7 +212,7 @@ def test_bounds_match_the_original_ecdf_on_a_random_map():
     a["hvx"][:] = rng.choice([MIN_HV, 2e-4], (8, 9))
     fused = _fuse(a)
     e, sd = a["elevation"].astype(np.float64), np.sqrt(a["variance"].astype(np.float64))
-    for i, j in zip(*np.nonzero(np.isfinite(e))):
+    for i, j in zip(*np.nonzero(np.isfinite(e)), strict=True):
         s1, s2 = math.sqrt(a["hvx"][i, j]), math.sqrt(a["hvy"][i, j])
         if s1 < s2:
             s1, s2 = s2, s1  # major axis first (xy = 0: the axes are x and y)

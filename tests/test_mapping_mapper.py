@@ -16,15 +16,15 @@ SIGMA = 0.01
 
 
 def _cfg(**kw) -> MappingConfig:
-    base = dict(
-        length_in_x=1.0,
-        length_in_y=1.0,
-        resolution=0.1,
-        min_variance=1e-6,
-        max_variance=1e-2,
-        sensor_processor={"type": "structured_light", "normal_factor_a": SIGMA},
-        enable_visibility_cleanup=False,
-    )
+    base = {
+        "length_in_x": 1.0,
+        "length_in_y": 1.0,
+        "resolution": 0.1,
+        "min_variance": 1e-6,
+        "max_variance": 1e-2,
+        "sensor_processor": {"type": "structured_light", "normal_factor_a": SIGMA},
+        "enable_visibility_cleanup": False,
+    }
     base.update(kw)
     return MappingConfig(**base)
 
@@ -192,7 +192,9 @@ def test_map_larger_than_memory_is_refused():
     with pytest.raises(MappingError, match="GB"):
         ElevationMapper(MappingConfig(length_in_x=1000.0, length_in_y=1000.0, resolution=0.01))
     with pytest.raises(MappingError, match="max_map_memory_bytes"):
-        ElevationMapper(MappingConfig(length_in_x=10.0, length_in_y=10.0, max_map_memory_bytes=1000))
+        ElevationMapper(
+            MappingConfig(length_in_x=10.0, length_in_y=10.0, max_map_memory_bytes=1000)
+        )
 
 
 def test_stereo_needs_an_organized_cloud():

@@ -23,16 +23,16 @@ def _layers(n: int) -> dict[str, np.ndarray]:
     return {name: np.full(n, np.nan, dtype=np.float32) for name in RAW_LAYERS}
 
 
-def _update(layers, cells, z, var, t=0.0, params=None, colors=None, sensor=(0.0, 0.0, 1.0)):
+def _update(layers, cells, z, var, *, t=0.0, params=None, colors=None, sensor=(0.0, 0.0, 1.0)):
     return measurement_update(
         layers,
         np.asarray(cells, dtype=np.int64),
         np.asarray(z, dtype=np.float32),
         np.asarray(var, dtype=np.float32),
         colors,
-        np.asarray(sensor, dtype=np.float64),
-        t,
-        params or UpdateParams(),
+        sensor_position=np.asarray(sensor, dtype=np.float64),
+        time_now=t,
+        params=params or UpdateParams(),
     )
 
 
@@ -149,10 +149,10 @@ def test_sort_matches_lexsort():
 # order independence and the comparison with elevation_mapping's sequential per-point order
 
 
-def sequential_reference(layers, cells, z, var, t, p: UpdateParams, set_time_on_init=False):
+def sequential_reference(layers, cells, z, var, *, t, p: UpdateParams, set_time_on_init=False):
     """elevation_mapping's ElevationMap::add, one point after the other (deliberately plain)."""
     e, v, tm = layers["elevation"], layers["variance"], layers["time"]
-    for c, zk, vk in zip(cells, z, var):
+    for c, zk, vk in zip(cells, z, var, strict=True):
         if not (np.isfinite(e[c]) and np.isfinite(v[c])):
             e[c], v[c] = zk, vk
             if set_time_on_init:
@@ -189,14 +189,17 @@ def _synthetic_frames(rng, n_cells=400, points_per_cell=8, sigma=0.003, frames=4
     return truth, clouds
 
 
-def _run(clouds, n_cells, p, order_seed=None, sequential=False):
+def _run(clouds, n_cells, p, *, order_seed=None, sequential=False):
     layers = _layers(n_cells)
-    for cells, z, var, t in clouds:
+    for cloud_cells, cloud_z, cloud_var, t in clouds:
+        cells, z, var = cloud_cells, cloud_z, cloud_var
         if order_seed is not None:
             perm = np.random.default_rng(order_seed + int(10 * t)).permutation(len(cells))
             cells, z, var = cells[perm], z[perm], var[perm]
         if sequential:
-            sequential_reference(layers, cells, z.astype(np.float64), var.astype(np.float64), t, p)
+            sequential_reference(
+                layers, cells, z.astype(np.float64), var.astype(np.float64), t=t, p=p
+            )
         else:
             _update(layers, cells, z, var, t=t, params=p)
         clean(layers, 9e-6, 9e-4, 2.5e-5, 0.5)
@@ -238,7 +241,8 @@ def test_difference_to_the_sequential_order_is_quantified(capsys):
     with capsys.disabled():
         print(
             f"\n[mapping] vectorized vs sequential: RMSE vs truth {rmse_vec * 1e3:.2f} mm vs "
-            f"{np.mean(rmse_seq) * 1e3:.2f} mm (3 orders); |Δ| median {np.nanmedian(diff) * 1e3:.2f}"
+            f"{np.mean(rmse_seq) * 1e3:.2f} mm (3 orders); "
+            f"|Δ| median {np.nanmedian(diff) * 1e3:.2f}"
             f" mm, 95th pct {np.nanpercentile(diff, 95) * 1e3:.2f} mm; sequential order spread "
             f"max {order_spread * 1e3:.2f} mm"
         )
@@ -273,8 +277,15 @@ def test_fast_path_equals_the_sorting_path():
     for t in (0.0, 0.5, 3.0):
         for layers, always in ((a, False), (b, True)):
             measurement_update(
-                layers, cells, z.astype(np.float32), var.astype(np.float32), colors,
-                np.zeros(3), t, UpdateParams(), always_sort=always,
+                layers,
+                cells,
+                z.astype(np.float32),
+                var.astype(np.float32),
+                colors,
+                sensor_position=np.zeros(3),
+                time_now=t,
+                params=UpdateParams(),
+                always_sort=always,
             )
     for name in RAW_LAYERS:
         assert np.allclose(a[name], b[name], rtol=1e-6, atol=1e-9, equal_nan=True), name

@@ -26,15 +26,23 @@ CELLS_H = np.array([[0.0, 0.5, np.nan]])
 
 def test_first_update_only_initialises_and_same_stamp_is_ignored():
     up = RobotMotionMapUpdater()
-    assert up.update(_pose(), np.eye(6) * 1e-3, 1, CELLS_X, CELLS_Y, CELLS_H) is None
-    assert up.update(_pose(), np.eye(6) * 2e-3, 1, CELLS_X, CELLS_Y, CELLS_H) is None
+    assert (
+        up.update(_pose(), np.eye(6) * 1e-3, 1, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H)
+        is None
+    )
+    assert (
+        up.update(_pose(), np.eye(6) * 2e-3, 1, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H)
+        is None
+    )
 
 
 def test_translation_covariance_growth_is_added():
     up = RobotMotionMapUpdater()
-    up.update(_pose(), np.zeros((6, 6)), 1, CELLS_X, CELLS_Y, CELLS_H)
+    up.update(_pose(), np.zeros((6, 6)), 1, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H)
     cov = np.diag([1e-4, 4e-4, 9e-4, 0.0, 0.0, 0.0])
-    var, hvx, hvy, hvxy = up.update(_pose(), cov, 2, CELLS_X, CELLS_Y, CELLS_H)
+    var, hvx, hvy, hvxy = up.update(
+        _pose(), cov, 2, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H
+    )
     assert np.allclose(var[0, :2], 9e-4)
     assert np.isnan(var[0, 2])  # empty cell: no increment
     assert np.allclose(hvx[0, :2], 1e-4)
@@ -45,11 +53,13 @@ def test_translation_covariance_growth_is_added():
 def test_yaw_growth_grows_with_distance_monte_carlo():
     """A yaw error δ moves a cell at r from the robot by δ·(−r_y, r_x): its covariance."""
     up = RobotMotionMapUpdater()
-    up.update(_pose(), np.zeros((6, 6)), 1, CELLS_X, CELLS_Y, CELLS_H)
+    up.update(_pose(), np.zeros((6, 6)), 1, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H)
     s2 = 0.02**2
     cov = np.zeros((6, 6))
     cov[5, 5] = s2
-    _, hvx, hvy, hvxy = up.update(_pose(), cov, 2, CELLS_X, CELLS_Y, CELLS_H)
+    _, hvx, hvy, hvxy = up.update(
+        _pose(), cov, 2, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H
+    )
     rng = np.random.default_rng(0)
     delta = rng.normal(0, 0.02, 100_000)
     for k in range(2):
@@ -69,7 +79,7 @@ def test_propagated_previous_uncertainty_adds_nothing():
     """Σ_k = F Σ_{k−1} Fᵀ (no new noise, robot moved with yaw uncertainty): zero increments."""
     up = RobotMotionMapUpdater()
     prev = np.diag([1e-4, 2e-4, 3e-4, 0.0, 0.0, 4e-4])
-    up.update(_pose(yaw=0.3), prev, 1, CELLS_X, CELLS_Y, CELLS_H)
+    up.update(_pose(yaw=0.3), prev, 1, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H)
     pose = _pose(x=0.5 * math.cos(0.3), y=0.5 * math.sin(0.3), yaw=0.3)
     red_prev = reduced_covariance(_pose(yaw=0.3)[:3, :3], prev)
     f = np.eye(4)
@@ -81,7 +91,7 @@ def test_propagated_previous_uncertainty_adds_nothing():
     cov[:3, :3] = red_now[:3, :3]
     cov[:3, 5] = cov[5, :3] = red_now[:3, 3]
     cov[5, 5] = red_now[3, 3]
-    var, hvx, hvy, hvxy = up.update(pose, cov, 2, CELLS_X, CELLS_Y, CELLS_H)
+    var, hvx, hvy, _ = up.update(pose, cov, 2, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H)
     assert np.allclose(var[0, :2], 0.0, atol=1e-12)
     assert np.allclose(hvx[0, :2], 0.0, atol=1e-12)
     assert np.allclose(hvy[0, :2], 0.0, atol=1e-12)
@@ -89,8 +99,10 @@ def test_propagated_previous_uncertainty_adds_nothing():
 
 def test_shrinking_covariance_adds_no_negative_variance():
     up = RobotMotionMapUpdater()
-    up.update(_pose(), np.eye(6) * 1e-2, 1, CELLS_X, CELLS_Y, CELLS_H)
-    var, hvx, hvy, _ = up.update(_pose(), np.eye(6) * 1e-4, 2, CELLS_X, CELLS_Y, CELLS_H)
+    up.update(_pose(), np.eye(6) * 1e-2, 1, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H)
+    var, hvx, _, _ = up.update(
+        _pose(), np.eye(6) * 1e-4, 2, cell_x=CELLS_X, cell_y=CELLS_Y, elevation=CELLS_H
+    )
     assert (var[0, :2] >= -1e-15).all() and (hvx[0, :2] >= -1e-15).all()
 
 
@@ -114,14 +126,20 @@ def _points_below(sensor, world):
 
 def _mapper():
     cfg = MappingConfig(
-        length_in_x=3.0, length_in_y=3.0, resolution=0.1, min_variance=1e-6, max_variance=1e-2,
+        length_in_x=3.0,
+        length_in_y=3.0,
+        resolution=0.1,
+        min_variance=1e-6,
+        max_variance=1e-2,
         sensor_processor={"type": "structured_light", "normal_factor_a": 0.01},
         enable_visibility_cleanup=False,
     )
     return ElevationMapper(cfg)
 
 
-@pytest.mark.parametrize(("ghost_height", "later", "removed"), [(0.8, 2.0, True), (0.3, 2.0, False), (0.8, 0.5, False)])
+@pytest.mark.parametrize(
+    ("ghost_height", "later", "removed"), [(0.8, 2.0, True), (0.3, 2.0, False), (0.8, 0.5, False)]
+)
 def test_ray_passing_beneath_removes_the_ghost(ghost_height, later, removed):
     mapper = _mapper()
     ghost = (0.55, 0.05, ghost_height)
@@ -134,7 +152,9 @@ def test_ray_passing_beneath_removes_the_ghost(ghost_height, later, removed):
     # the ray's height at x = 0.55 is 0.03 + (1 − 0.03)·0.5 = 0.515
     s2 = (0.05, 0.05, 1.0)
     stamp = int(later * 1e9)
-    mapper.add_point_cloud(_points_below(s2, [(1.05, 0.05, 0.0)]), stamp, _sensor_at(*s2), np.eye(4))
+    mapper.add_point_cloud(
+        _points_below(s2, [(1.05, 0.05, 0.0)]), stamp, _sensor_at(*s2), np.eye(4)
+    )
     n = mapper.visibility_cleanup(stamp)
     assert (n == 1) is removed
     assert bool(np.isnan(m.at("elevation", idx))) is removed

@@ -42,7 +42,9 @@ def test_structured_light_d_e_term():
 
 
 def test_laser_noise_along_the_beam():
-    cfg = SensorProcessorConfig(type="laser", min_radius=0.018, beam_angle=0.0006, beam_constant=0.0015)
+    cfg = SensorProcessorConfig(
+        type="laser", min_radius=0.018, beam_angle=0.0006, beam_constant=0.0015
+    )
     # a horizontal beam 10 m along x, sensor frame = map frame: the height error is lateral only
     pts = np.array([[10.0, 0.0, 0.0], [0.0, 0.0, -10.0]])
     lat, nor = sensor_noise(cfg, pts)
@@ -127,8 +129,14 @@ def test_point_variance_is_the_sum_monte_carlo():
 
 def test_stereo_uses_pixel_coordinates_and_image_centre():
     cfg = SensorProcessorConfig(
-        type="stereo", p_1=0.5, p_2=0.01, p_3=1.0, p_4=10.0, p_5=0.002,
-        lateral_factor=0.001, depth_to_disparity_factor=100.0,
+        type="stereo",
+        p_1=0.5,
+        p_2=0.01,
+        p_3=1.0,
+        p_4=10.0,
+        p_5=0.002,
+        lateral_factor=0.001,
+        depth_to_disparity_factor=100.0,
     )
     pts = np.array([[0.0, 0.0, 2.0]])
     _, nor = sensor_noise(cfg, pts, np.array([100]), np.array([300]), image_height=480)

@@ -195,12 +195,10 @@ class MappingConfig:
         if source is None:
             return self.sensor_processor
         for entry in self.input_sources:
-            if entry.name == source or entry.topic == source:
+            if source in (entry.name, entry.topic):
                 return entry.sensor_processor
         names = [s.name for s in self.input_sources] + [s.topic for s in self.input_sources]
-        raise ConfigError(
-            f"no input source {source!r}; configured: {', '.join(names) or 'none'}"
-        )
+        raise ConfigError(f"no input source {source!r}; configured: {', '.join(names) or 'none'}")
 
     def validate(self) -> None:
         """Check value ranges; raise ConfigError naming the parameter."""
@@ -277,7 +275,9 @@ class MappingConfig:
             if data is None:
                 continue
             if not isinstance(data, Mapping):
-                raise ConfigError(f"{p}: expected a mapping of parameters, got {type(data).__name__}")
+                raise ConfigError(
+                    f"{p}: expected a mapping of parameters, got {type(data).__name__}"
+                )
             merged.update(_flatten(_unwrap_ros_parameters(data), str(p)))
         return _build(cls, merged, " and ".join(names))
 
@@ -317,7 +317,7 @@ def _unwrap_ros_parameters(data: Mapping[str, Any]) -> Mapping[str, Any]:
     if "ros__parameters" in data and isinstance(data["ros__parameters"], Mapping):
         return data["ros__parameters"]
     if len(data) == 1:
-        (key, inner), = data.items()
+        ((key, inner),) = data.items()
         if isinstance(inner, Mapping):
             if "ros__parameters" in inner and isinstance(inner["ros__parameters"], Mapping):
                 return inner["ros__parameters"]
@@ -346,9 +346,13 @@ def _known_names(cls: type) -> list[str]:
     names = []
     for f in dataclasses.fields(cls):
         if f.name == "sensor_processor":
-            names += [f"sensor_processor/{g.name}" for g in dataclasses.fields(SensorProcessorConfig)]
+            names += [
+                f"sensor_processor/{g.name}" for g in dataclasses.fields(SensorProcessorConfig)
+            ]
         elif f.name == "robot_motion_map_update":
-            names += [f"robot_motion_map_update/{g.name}" for g in dataclasses.fields(MotionUpdateConfig)]
+            names += [
+                f"robot_motion_map_update/{g.name}" for g in dataclasses.fields(MotionUpdateConfig)
+            ]
         elif f.name != "name" or cls is not InputSource:
             names.append(f.name)
     return names
@@ -357,7 +361,7 @@ def _known_names(cls: type) -> list[str]:
 def _unknown(name: str, valid: list[str], source: str) -> ConfigError:
     close = difflib.get_close_matches(name, valid, n=3, cutoff=0.6)
     if not close:
-        tail = name.split("/")[-1]
+        tail = name.rsplit("/", 1)[-1]
         close = [v for v in valid if v.split("/")[-1] == tail][:3] or difflib.get_close_matches(
             tail, [v.split("/")[-1] for v in valid], n=3, cutoff=0.6
         )
@@ -372,7 +376,11 @@ def _coerce(name: str, value: Any, default: Any, source: str) -> Any:
         if isinstance(value, bool):
             return value
         raise ConfigError(f"{where}{name} must be true or false, got {value!r}")
-    if isinstance(default, int) and not isinstance(default, bool) and name != "max_map_memory_bytes":
+    if (
+        isinstance(default, int)
+        and not isinstance(default, bool)
+        and name != "max_map_memory_bytes"
+    ):
         if isinstance(value, int) and not isinstance(value, bool):
             return value
         raise ConfigError(f"{where}{name} must be an integer, got {value!r}")
@@ -400,7 +408,10 @@ def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
     defaults = {f.name: f for f in dataclasses.fields(cls)}
     kwargs: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {"sensor_processor": {}, "robot_motion_map_update": {}}
-    sub_classes = {"sensor_processor": SensorProcessorConfig, "robot_motion_map_update": MotionUpdateConfig}
+    sub_classes = {
+        "sensor_processor": SensorProcessorConfig,
+        "robot_motion_map_update": MotionUpdateConfig,
+    }
     for name, value in flat.items():
         head, _, tail = name.partition("/")
         if cls is MappingConfig and head in nested and tail:
@@ -458,8 +469,14 @@ def _input_sources(value: Any, source: str) -> list[InputSource]:
                 tail = key.split("/", 1)[1]
                 sub = {f.name: f for f in dataclasses.fields(SensorProcessorConfig)}
                 if tail not in sub:
-                    raise _unknown(f"input_sources/{name}/{key}", [f"input_sources/{name}/{v}" for v in valid], source)
-                sensor[tail] = item if tail == "type" else _coerce(key, item, sub[tail].default, source)
+                    raise _unknown(
+                        f"input_sources/{name}/{key}",
+                        [f"input_sources/{name}/{v}" for v in valid],
+                        source,
+                    )
+                sensor[tail] = (
+                    item if tail == "type" else _coerce(key, item, sub[tail].default, source)
+                )
             elif key in ("type", "topic"):
                 kwargs[key] = _coerce(key, item, "", source)
             elif key == "queue_size":
@@ -467,7 +484,11 @@ def _input_sources(value: Any, source: str) -> list[InputSource]:
             elif key == "publish_on_update":
                 kwargs[key] = _coerce(key, item, True, source)
             else:
-                raise _unknown(f"input_sources/{name}/{key}", [f"input_sources/{name}/{v}" for v in valid], source)
+                raise _unknown(
+                    f"input_sources/{name}/{key}",
+                    [f"input_sources/{name}/{v}" for v in valid],
+                    source,
+                )
         kwargs["sensor_processor"] = SensorProcessorConfig(**sensor)
         out.append(InputSource(**kwargs))
     return out

@@ -107,6 +107,7 @@ def fuse_layers(
     hvx: np.ndarray,
     hvy: np.ndarray,
     hvxy: np.ndarray,
+    *,
     color: np.ndarray,
     resolution: float,
     target: np.ndarray | None = None,
@@ -207,7 +208,7 @@ def _offset_weights(sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEll
     return np.where(inside, weight, 0.0), inside
 
 
-def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> None:
+def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> None:  # noqa: PLR0917
     """Fuse the cells ``sel`` of one group; arrays are laid out (offsets S, cells M)."""
     weight, inside = _offset_weights(sel, dx, dy, cell, r)
     if weight.shape[1] == 1 and not inside.all():  # drop offsets outside every ellipse

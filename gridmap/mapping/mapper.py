@@ -187,7 +187,7 @@ class ElevationMapper:
         """False when the stamp is older than the last update by more than time_tolerance."""
         if self.last_update_stamp is None:
             return True
-        tolerance = int(round(self.config.time_tolerance * 1e9))
+        tolerance = round(self.config.time_tolerance * 1e9)
         if stamp + tolerance < self.last_update_stamp:
             stats.skipped = (
                 f"stamp {stamp} is {(self.last_update_stamp - stamp) * 1e-9:.3f} s before the last "
@@ -234,7 +234,9 @@ class ElevationMapper:
             return  # within time_tolerance: elevation_mapping ignores the motion update
         x, y = self._raw.cell_positions()
         elevation = self._raw.get("elevation")
-        inc = self._motion.update(base_to_map, covariance, stamp, x, y, elevation)
+        inc = self._motion.update(
+            base_to_map, covariance, stamp, cell_x=x, cell_y=y, elevation=elevation
+        )
         if inc is None:
             return
         var_inc, hvx, hvy, hvxy = inc
@@ -280,7 +282,7 @@ class ElevationMapper:
 
     # -- point clouds -------------------------------------------------------------------------
 
-    def add_point_cloud(
+    def add_point_cloud(  # noqa: PLR0917 - the signature of design.md §3
         self,
         points: Any,
         stamp: int,
@@ -361,7 +363,9 @@ class ElevationMapper:
         if sensor_cfg.apply_voxelgrid_filter and len(pts):
             rgb = None if col is None else _unpack_rgb(col)
             pix = None if rows is None else np.stack([rows, cols], axis=1)
-            pts, (rgb, pix) = point_filter.voxel_grid(pts, sensor_cfg.voxelgrid_filter_size, rgb, pix)
+            pts, (rgb, pix) = point_filter.voxel_grid(
+                pts, sensor_cfg.voxelgrid_filter_size, rgb, pix
+            )
             col = None if rgb is None else _pack_rgb(np.rint(rgb).astype(np.uint8))
             if pix is not None:
                 rows, cols = pix[:, 0], pix[:, 1]
@@ -400,7 +404,14 @@ class ElevationMapper:
         if rot_cov is not None and np.any(rot_cov[:2, :2]):
             levers = pts_map.astype(np.float64) - base_to_map[:3, 3]
         variances = point_variances(
-            sensor_cfg, pts, sensor_to_map[:3, :3], levers, rot_cov, rows, cols, height
+            sensor_cfg,
+            pts,
+            sensor_to_map[:3, :3],
+            levers,
+            rot_cov,
+            pixel_rows=rows,
+            pixel_cols=cols,
+            image_height=height,
         )
         good = np.isfinite(variances) & (variances >= 0)
         timings["variance"] = time.perf_counter() - t0
@@ -431,9 +442,9 @@ class ElevationMapper:
             heights,
             variances,
             col,
-            sensor_to_map[:3, 3],
-            self._seconds(stamp),
-            self._params,
+            sensor_position=sensor_to_map[:3, 3],
+            time_now=self._seconds(stamp),
+            params=self._params,
         )
         timings["update"] = time.perf_counter() - t0
         stats.points_used = counts.points_used
@@ -493,20 +504,20 @@ class ElevationMapper:
             un["sensor_x_at_lowest_scan"],
             un["sensor_y_at_lowest_scan"],
             un["sensor_z_at_lowest_scan"],
-            valid,
-            cx,
-            cy,
-            float(origin[0]),
-            float(origin[1]),
-            r,
+            valid=valid,
+            cell_x=cx,
+            cell_y=cy,
+            origin_x=float(origin[0]),
+            origin_y=float(origin[1]),
+            resolution=r,
         )
         remove = visibility.cells_to_remove(
             un["elevation"],
             un["variance"],
             un["time"],
             max_h,
-            self._seconds(stamp),
-            self.config.scanning_duration,
+            time_now=self._seconds(stamp),
+            scanning_duration=self.config.scanning_duration,
         )
         for name in visibility.SCAN_LAYERS:
             m.clear(name)
@@ -530,7 +541,9 @@ class ElevationMapper:
         (fused from the whole raw map, returned with the submap's geometry).
         """
         m = self._raw
-        want_var = self.config.compute_fused_variance if compute_variance is None else compute_variance
+        want_var = (
+            self.config.compute_fused_variance if compute_variance is None else compute_variance
+        )
         target = None
         if (position is None) != (length is None):
             raise ValueError("fuse() needs both position and length, or neither")
@@ -549,10 +562,10 @@ class ElevationMapper:
             m.get_unwrapped("horizontal_variance_x"),
             m.get_unwrapped("horizontal_variance_y"),
             m.get_unwrapped("horizontal_variance_xy"),
-            m.get_unwrapped("color"),
-            m.resolution,
-            target,
-            want_var,
+            color=m.get_unwrapped("color"),
+            resolution=m.resolution,
+            target=target,
+            compute_variance=want_var,
         )
         layers = list(FUSED_LAYERS) + (["variance"] if want_var else [])
         fused = GridMap(layers)

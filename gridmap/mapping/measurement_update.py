@@ -69,7 +69,7 @@ def sort_by_cell_and_height(cells: np.ndarray, z: np.ndarray, n_cells: int) -> n
     z32 = np.asarray(z, dtype=np.float32)
     zmin = float(z32.min())
     span = float(z32.max()) - zmin
-    top = 2**min(bits_z, 24) - 1  # float32 resolves about 24 bits
+    top = 2 ** min(bits_z, 24) - 1  # float32 resolves about 24 bits
     if span > 0:
         zq = z32 - np.float32(zmin)
         zq *= np.float32(top / span)
@@ -225,6 +225,7 @@ def measurement_update(
     z: np.ndarray,
     variances: np.ndarray,
     colors: np.ndarray | None,
+    *,
     sensor_position: np.ndarray,
     time_now: float,
     params: UpdateParams,
@@ -300,7 +301,7 @@ def measurement_update(
     layers["horizontal_variance_y"][tcells] = params.min_horizontal_variance
     layers["horizontal_variance_xy"][tcells] = 0.0
     if colors is not None:
-        _colour_of_highest(layers["color"], tcells, cells, z, colors, n_cells)
+        _colour_of_highest(layers["color"], tcells, cells, z, colors, n_cells=n_cells)
     low0 = layers["lowest_scan_point"][tcells].astype(np.float64)
     cand = meas.lowest[took]
     lower = ~(cand >= low0)  # NaN prior → take the candidate
@@ -326,6 +327,7 @@ def _colour_of_highest(
     cells: np.ndarray,
     z: np.ndarray,
     colors: np.ndarray,
+    *,
     n_cells: int,
 ) -> None:
     """Give ``target`` cells the colour of their highest point (ties: the larger 0xRRGGBB)."""

@@ -5,9 +5,9 @@ axes) is scaled (``covariance_scale_*`` on the diagonal), reduced to (x, y, z, y
 Euler-angle Jacobian, and the covariance of the motion since the previous update is
 ``Σ_rel = G⁻¹ (Σ_k − F Σ_{k−1} Fᵀ) G⁻ᵀ``. Its translation part is added to every valid cell
 (z to ``variance``, x/y to the horizontal variances); its yaw part adds
-``J_R Σ_yaw J_Rᵀ`` with ``J_R = −[r]× C_{M B_{k−1}}`` to the horizontal variances, where ``r`` is the
-cell relative to the previous robot position: the further a cell is from the robot, the more a
-yaw uncertainty moves it.
+``J_R Σ_yaw J_Rᵀ`` with ``J_R = −[r]× C_{M B_{k−1}}`` to the horizontal variances, where ``r``
+is the cell relative to the previous robot position: the further a cell is from the robot, the
+more a yaw uncertainty moves it.
 """
 
 from __future__ import annotations
@@ -94,6 +94,7 @@ class RobotMotionMapUpdater:
         pose: np.ndarray,
         covariance: np.ndarray,
         stamp: int,
+        *,
         cell_x: np.ndarray,
         cell_y: np.ndarray,
         elevation: np.ndarray,

@@ -228,6 +228,7 @@ def point_variances(
     rotation_sensor_to_map: np.ndarray,
     levers: np.ndarray,
     rotation_covariance: np.ndarray | None,
+    *,
     pixel_rows: np.ndarray | None = None,
     pixel_cols: np.ndarray | None = None,
     image_height: int | None = None,

@@ -30,6 +30,7 @@ def max_height_layer(
     sensor_x: np.ndarray,
     sensor_y: np.ndarray,
     sensor_z: np.ndarray,
+    *,
     valid: np.ndarray,
     cell_x: np.ndarray,
     cell_y: np.ndarray,
@@ -116,6 +117,7 @@ def cells_to_remove(
     variance: np.ndarray,
     time: np.ndarray,
     max_height: np.ndarray,
+    *,
     time_now: float,
     scanning_duration: float,
 ) -> np.ndarray:
