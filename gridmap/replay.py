@@ -782,6 +782,7 @@ class Replay:
             if isinstance(sensor_to_base, str):
                 summary.skipped["no_sensor_tf"] += 1
                 return
+        t_decode = time.perf_counter()
         with self._timed("decode cloud"):
             try:
                 if self.options.decimate > 1:
@@ -792,6 +793,7 @@ class Replay:
                 summary.skipped["bad_cloud"] += 1
                 self._warn(f"{item.topic} at {item.stamp} ns: {error}")
                 return
+        decode_ms = 1000.0 * (time.perf_counter() - t_decode)
         n_points = len(cloud.xyz)
         summary.points_in += n_points
         if n_points == 0:
@@ -825,7 +827,10 @@ class Replay:
                 self._write_map("/elevation_map_raw", raw, item.stamp)
         if self.rec is not None:
             with self._timed("rrd"):
-                self._log_frame(item, cloud.xyz, sensor_to_base, base_to_map, n_points, kept)
+                scalars = {"points_in": n_points, "points_kept": kept, "decode_ms": decode_ms}
+                for stage, seconds in getattr(result, "timings", {}).items():
+                    scalars[f"{stage}_ms"] = 1000.0 * seconds
+                self._log_frame(item, cloud.xyz, sensor_to_base, base_to_map, scalars)
         fuse_rate = self.fuse_rate
         if fuse_rate > 0 and (
             self.last_fuse_stamp is None or item.stamp - self.last_fuse_stamp >= _NS / fuse_rate
@@ -838,14 +843,13 @@ class Replay:
         grid_map.timestamp = int(stamp)
         self.bag.write(topic, stamp, grid_map_to_message(grid_map, self.bag_store))
 
-    def _log_frame(  # noqa: PLR0917 - private helper, one call site
+    def _log_frame(
         self,
         item: _Pending,
         xyz: np.ndarray,
         sensor_to_base: np.ndarray,
         base_to_map: np.ndarray,
-        n_points: int,
-        kept: int,
+        scalars: dict[str, float],
     ) -> None:
         from gridmap.viz import log_point_cloud, log_pose, log_scalars, log_transform, set_time
 
@@ -862,16 +866,8 @@ class Replay:
         log_point_cloud(
             rec, "world/robot/sensor/cloud", xyz, max_points=self.options.rrd_max_points
         )
-        stage = self.summary.stage_seconds
-        log_scalars(
-            rec,
-            {
-                "points_in": n_points,
-                "points_kept": kept,
-                "update_ms": 1000.0 * stage.get("update", 0.0) / max(1, self.summary.frames_used),
-            },
-            prefix="stats",
-        )
+        # Per frame: point counts and the time of each stage of this frame (ms).
+        log_scalars(rec, scalars, prefix="stats")
 
     def _fuse(self, stamp: int) -> Any:
         with self._timed("fuse"):

@@ -233,3 +233,41 @@ def test_png_layers_decode_to_the_fused_map(replayed):
     np.testing.assert_allclose(decoded, elevation[finite], atol=(hi - lo) / 65534)
     alpha = np.asarray(color)[..., 3]
     np.testing.assert_array_equal(alpha > 0, finite)
+
+
+def test_time_window_and_png_every(tmp_path):
+    log = SAMPLE_LOGS / "sample_walk.bag"
+    out_bag = tmp_path / "window.bag"
+    args = [
+        "replay",
+        str(log),
+        "--config",
+        str(SAMPLE_LOGS / "mapping.yaml"),
+        "--start",
+        "2",
+        "--end",
+        "5",
+        "--bag",
+        str(out_bag),
+        "--png",
+        str(tmp_path / "png"),
+        "--png-every",
+        "2",
+        "--fuse-rate",
+        "1",
+        "--quiet",
+    ]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    stamps = [t for t, _ in read_topic(out_bag, "/elevation_map_raw")]
+    start = 1_700_000_000 * 10**9
+    # Log times 2..5 s (clouds arrive 15 ms after capture): captures at 2.0 (log 2.015) ... 4.75.
+    expected = [start + k * 250_000_000 for k in range(8, 20)]
+    assert stamps == expected
+    fused = read_topic(out_bag, "/elevation_map")
+    every_second = sorted(p.name for p in (tmp_path / "png").iterdir() if p.is_dir())
+    # Fusions at 2.0, 3.0, 4.0 s and the final one: every 2nd in its own folder.
+    assert len(fused) == 4
+    assert every_second == ["00002", "00004"]
+    assert (tmp_path / "png" / "00002" / "elevation_grey16.png").is_file()
+    assert (tmp_path / "png" / "elevation.png").is_file()
