@@ -43,7 +43,11 @@ class GridMap:
     def __init__(self, layers: Iterable[str] = ()) -> None:
         if isinstance(layers, str):
             raise ValueError("layers must be a sequence of layer names, not a single string")
+        # Layers are views into a few 3-D float32 blocks (layer, i, j), so that move() clears
+        # a row or column of all layers in one numpy call per block.
         self._data: dict[str, np.ndarray] = {}
+        self._blocks: list[np.ndarray] = []
+        self._free: list[np.ndarray] = []
         self._basic_layers: list[str] = []
         self._position = (0.0, 0.0)
         self._length = (0.0, 0.0)
@@ -52,9 +56,53 @@ class GridMap:
         self._start = (0, 0)
         self._frame_id = ""
         self._timestamp = 0
-        for layer in layers:
+        names = list(layers)
+        for layer in names:
             self._check_name(layer)
-            self._data[layer] = np.empty((0, 0), dtype=np.float32)
+        if len(set(names)) != len(names):
+            raise ValueError(f"layer names must be unique, got {names}")
+        self._reset_storage(names)
+
+    # ---------------------------------------------------------------------------------------
+    # storage
+
+    def _reset_storage(self, names: Sequence[str], fill: float | None = math.nan) -> None:
+        """Fresh storage of shape ``size`` for ``names`` in one block (``fill=None``: uninit)."""
+        shape = (len(names), *self._size)
+        block = np.empty(shape, dtype=np.float32)
+        if fill is not None:
+            block.fill(fill)
+        self._blocks = [block] if names else []
+        self._free = []
+        self._data = {name: block[k] for k, name in enumerate(names)}
+        self._packed = True  # one block holding the layers in order
+
+    def _packed_block(self) -> np.ndarray | None:
+        """The single block holding all layers in order, if storage is that simple."""
+        return self._blocks[0] if self._packed and self._blocks else None
+
+    def _new_layer_view(self) -> np.ndarray:
+        """An unused layer array: a free slot, or a slot of a newly allocated block."""
+        self._packed = False
+        if not self._free:
+            used = sum(b.shape[0] for b in self._blocks)
+            block = np.empty((max(2, used // 2), *self._size), dtype=np.float32)
+            self._blocks.append(block)
+            self._free.extend(reversed(list(block)))
+        return self._free.pop()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_data"] = {name: arr.copy() for name, arr in self._data.items()}
+        del state["_blocks"], state["_free"], state["_packed"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        data = state.pop("_data")
+        self.__dict__.update(state)
+        self._reset_storage(list(data), fill=None)
+        for name, arr in data.items():
+            self._data[name][...] = arr
 
     # ---------------------------------------------------------------------------------------
     # geometry
@@ -78,8 +126,7 @@ class GridMap:
         if n0 < 1 or n1 < 1:
             raise ValueError(f"length {tuple(length)!r} is less than half a cell at resolution {r}")
         self._size = (n0, n1)
-        for layer in self._data:
-            self._data[layer] = np.full((n0, n1), np.nan, dtype=np.float32)
+        self._reset_storage(list(self._data))
         self._resolution = r
         self._length = (n0 * r, n1 * r)
         self._position = (px, py)
@@ -198,20 +245,18 @@ class GridMap:
                 fill = float(value)
             except (TypeError, ValueError):
                 raise ValueError(f"value must be a number or an array, got {value!r}") from None
-            if layer in self._data:
-                self._data[layer].fill(fill)
-            else:
-                self._data[layer] = np.full(self._size, fill, dtype=np.float32)
+            if layer not in self._data:
+                self._data[layer] = self._new_layer_view()
+            self._data[layer].fill(fill)
             return
         arr = np.asarray(value)
         if arr.shape != self._size:
             raise ValueError(
                 f"value for layer '{layer}' has shape {arr.shape}, map size is {self._size}"
             )
-        if layer in self._data:
-            self._data[layer][...] = arr
-        else:
-            self._data[layer] = np.array(arr, dtype=np.float32, order="C")
+        if layer not in self._data:
+            self._data[layer] = self._new_layer_view()
+        self._data[layer][...] = arr
 
     def get(self, layer: str) -> np.ndarray:
         """The layer's float32 array in buffer order (writable, not a copy)."""
@@ -239,7 +284,9 @@ class GridMap:
         """Remove a layer (also from the basic layers); False when it did not exist."""
         if not self.exists(layer):
             return False
-        del self._data[layer]
+        # The slot is reused by a later add(); an array obtained earlier by get() then shows it.
+        self._free.append(self._data.pop(layer))
+        self._packed = False
         if layer in self._basic_layers:
             self._basic_layers.remove(layer)
         return True
@@ -491,11 +538,11 @@ class GridMap:
         if k0 == 0 and k1 == 0:
             return []
         regions: list[BufferRegion] = []
-        arrays = self._data.values()
+        blocks = self._blocks  # (layer, i, j): one call clears all layers of a block
         (n0, n1), (s0, s1) = self._size, self._start
         if k0:
             if abs(k0) >= n0:
-                self._clear_arrays(arrays)
+                self._clear_arrays(blocks)
                 regions.append(_region(0, 0, n0, n1))
             else:
                 # First buffer row that enters the map, as in grid_map's move.
@@ -503,31 +550,31 @@ class GridMap:
                 count = abs(k0)
                 end = first + count
                 if end <= n0:
-                    for arr in arrays:
-                        arr[first:end] = _NAN
+                    for block in blocks:
+                        block[:, first:end] = _NAN
                     regions.append(_region(first, 0, count, n1))
                 else:
-                    for arr in arrays:
-                        arr[first:] = _NAN
-                        arr[: end - n0] = _NAN
+                    for block in blocks:
+                        block[:, first:] = _NAN
+                        block[:, : end - n0] = _NAN
                     regions.append(_region(first, 0, n0 - first, n1))
                     regions.append(_region(0, 0, end - n0, n1))
         if k1:
             if abs(k1) >= n1:
-                self._clear_arrays(arrays)
+                self._clear_arrays(blocks)
                 regions.append(_region(0, 0, n0, n1))
             else:
                 first = (s1 if k1 > 0 else s1 + k1) % n1
                 count = abs(k1)
                 end = first + count
                 if end <= n1:
-                    for arr in arrays:
-                        arr[:, first:end] = _NAN
+                    for block in blocks:
+                        block[:, :, first:end] = _NAN
                     regions.append(_region(0, first, n0, count))
                 else:
-                    for arr in arrays:
-                        arr[:, first:] = _NAN
-                        arr[:, : end - n1] = _NAN
+                    for block in blocks:
+                        block[:, :, first:] = _NAN
+                        block[:, :, : end - n1] = _NAN
                     regions.append(_region(0, first, n0, n1 - first))
                     regions.append(_region(0, 0, n0, end - n1))
         self._start = ((s0 + k0) % n0, (s1 + k1) % n1)
@@ -535,9 +582,9 @@ class GridMap:
         return regions
 
     @staticmethod
-    def _clear_arrays(arrays: Iterable[np.ndarray]) -> None:
-        for arr in arrays:
-            arr.fill(_NAN)
+    def _clear_arrays(blocks: Iterable[np.ndarray]) -> None:
+        for block in blocks:
+            block.fill(_NAN)
 
     # ---------------------------------------------------------------------------------------
     # submaps and combining maps
@@ -583,14 +630,17 @@ class GridMap:
             blocks.append(
                 (slice(di, di + ni), slice(dj, dj + nj), slice(i, i + ni), slice(j, j + nj))
             )
+        out._reset_storage(list(self._data), fill=None)
+        source = self._packed_block()
+        if source is not None:  # all layers at once
+            target = out._blocks[0]
+            for di, dj, si, sj in blocks:
+                target[:, di, dj] = source[:, si, sj]
+            return out
         for name, arr in self._data.items():
-            if len(blocks) == 1:
-                out._data[name] = arr[blocks[0][2], blocks[0][3]].copy()
-                continue
-            sub = np.empty((m0, m1), dtype=np.float32)
+            sub = out._data[name]
             for di, dj, si, sj in blocks:
                 sub[di, dj] = arr[si, sj]
-            out._data[name] = sub
         return out
 
     def add_data_from(
@@ -723,7 +773,7 @@ class GridMap:
         centre = edges.sum(axis=0) * 0.25
         half = np.abs(edges - centre).max(axis=0)
         out = self._empty_like_meta(frame_id=new_frame_id)
-        out._data = {name: np.empty((0, 0), dtype=np.float32) for name in self._data}
+        out._reset_storage(list(self._data))
         out.set_geometry((2.0 * half[0], 2.0 * half[1]), self._resolution, centre[:2])
         # Source cells in grid_map's iteration order (storage, column-major).
         valid_t = np.isfinite(heights).T
@@ -771,15 +821,21 @@ class GridMap:
 
     def clear_all(self) -> None:
         """Set every cell of every layer to NaN."""
-        for arr in self._data.values():
-            arr.fill(np.nan)
+        for block in self._blocks:
+            block.fill(np.nan)
 
     def copy(self) -> GridMap:
         """A deep copy (layers, geometry, start index, frame id, timestamp)."""
         out = self._empty_like_meta()
-        out._data = {k: v.copy() for k, v in self._data.items()}
         out._position, out._length = self._position, self._length
         out._resolution, out._size, out._start = self._resolution, self._size, self._start
+        out._reset_storage(list(self._data), fill=None)
+        block = self._packed_block()
+        if block is not None:
+            out._blocks[0][...] = block
+        else:
+            for name, arr in self._data.items():
+                out._data[name][...] = arr
         return out
 
     def __copy__(self) -> GridMap:
@@ -790,7 +846,7 @@ class GridMap:
 
     def _empty_like_meta(self, frame_id: str | None = None) -> GridMap:
         out = GridMap.__new__(GridMap)
-        out._data = {}
+        out._data, out._blocks, out._free, out._packed = {}, [], [], True
         out._basic_layers = list(self._basic_layers)
         out._position, out._length, out._resolution = (0.0, 0.0), (0.0, 0.0), 0.0
         out._size, out._start = (0, 0), (0, 0)

@@ -685,3 +685,59 @@ def test_get_transformed_map_bad_input():
         m.get_transformed_map(np.eye(3), "h", "f")
     with pytest.raises(KeyError):
         m.get_transformed_map(np.eye(4), "zz", "f")
+
+
+# ---------------------------------------------------------------------------------------------
+# storage details
+
+
+def test_layers_added_later_are_moved_and_copied_like_the_first():
+    m = make_map((0.5, 0.3), 0.1, layers=("a",))
+    for k in range(6):  # spread over several storage blocks
+        m.add(f"extra{k}", float(k))
+    m.erase("extra2")
+    m.add("late", 9.0)  # reuses the erased slot
+    assert m.layers == ["a", "extra0", "extra1", "extra3", "extra4", "extra5", "late"]
+    assert (m["late"] == 9.0).all()
+    assert (m["extra3"] == 3.0).all()
+    m.move((0.1, 0.1))
+    for name in m.layers[1:]:
+        assert np.isnan(m[name][m.start_index[0], :]).all(), name
+        assert np.isnan(m[name][:, m.start_index[1]]).all(), name
+        assert np.isfinite(m[name]).sum() == 4 * 2, name
+    c = m.copy()
+    for name in m.layers:
+        assert np.array_equal(c[name], m[name], equal_nan=True)
+        assert not np.shares_memory(c[name], m[name])
+    sub = m.get_submap(m.position, (0.3, 0.2))
+    for name in m.layers:
+        x, y = sub.cell_positions()
+        idx, _ = m.get_indices(np.column_stack([x.ravel(), y.ravel()]))
+        assert np.array_equal(sub[name].ravel(), m[name][idx[:, 0], idx[:, 1]], equal_nan=True), (
+            name
+        )
+
+
+def test_pickle_round_trip():
+    import pickle
+
+    m = make_map((0.5, 0.3), 0.1, layers=("a", "b"))
+    m["a"][:] = np.arange(15).reshape(5, 3)
+    m.add("c", 2.0)
+    m.move((0.1, 0.0))
+    m.frame_id, m.timestamp = "odom", 7
+    m.set_basic_layers(["a"])
+    back = pickle.loads(pickle.dumps(m))
+    assert back.layers == m.layers
+    assert back.basic_layers == ["a"]
+    assert (back.frame_id, back.timestamp) == ("odom", 7)
+    assert back.start_index.tolist() == m.start_index.tolist()
+    for name in m.layers:
+        assert np.array_equal(back[name], m[name], equal_nan=True)
+    back.move((0.2, 0.0))  # storage is usable after unpickling
+    assert np.isnan(back["c"][back.start_index[0]]).all()
+
+
+def test_duplicate_layer_names_rejected():
+    with pytest.raises(ValueError, match="unique"):
+        GridMap(["a", "a"])
