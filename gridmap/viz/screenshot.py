@@ -1,20 +1,22 @@
-"""Screenshots of recordings from the real Rerun viewer, headless under Xvfb.
+"""Screenshots of recordings from the real Rerun viewer, run headless.
 
-Needs ``xvfb-run`` and a Vulkan driver (Debian: ``apt-get install xvfb mesa-vulkan-drivers``)::
+The viewer is spawned with ``--headless`` through rerun's (experimental) ViewerClient, opens the
+recording, is given a few seconds to load and render it, and saves a screenshot; no display is
+needed, only a Vulkan driver (Debian: ``apt-get install mesa-vulkan-drivers``)::
 
     python -m gridmap.viz.screenshot simple.rrd docs/images/simple_demo.png
 
-The viewer renders at twice the window size on a HiDPI setting; the PNG is scaled to ``width``
-pixels and palette-quantized so README images stay small.
+The PNG is scaled to ``width`` pixels and palette-quantized so README images stay small.
 """
 
 from __future__ import annotations
 
 import argparse
 import shutil
-import subprocess
+import socket
 import sys
 import tempfile
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,42 +34,45 @@ def rerun_executable() -> str:
     return found
 
 
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
 def take_screenshot(
     rrd: str | Path,
     png: str | Path,
     *,
-    window_size: tuple[int, int] = (1400, 800),
+    settle: float = 8.0,
     width: int | None = 1400,
     colors: int | None = 256,
-    timeout: float = 180.0,
 ) -> Path:
-    """Open ``rrd`` in the viewer under Xvfb, save a screenshot to ``png`` and return its path."""
-    xvfb = shutil.which("xvfb-run")
-    if xvfb is None:
-        raise OutputError("xvfb-run is not installed (apt-get install xvfb mesa-vulkan-drivers)")
-    png = Path(png)
+    """Open ``rrd`` in a headless viewer, wait ``settle`` s, save a screenshot to ``png``."""
+    from rerun.experimental import ViewerClient
+
+    rrd, png = Path(rrd).resolve(), Path(png)
+    if not rrd.is_file():
+        raise OutputError(f"{rrd}: no such recording")
     with tempfile.TemporaryDirectory() as folder:
         raw = Path(folder) / "raw.png"
-        command = [
-            xvfb,
-            "-a",
-            "-s",
-            # Xvfb puts the pointer at the screen centre: a screen much larger than the window
-            # keeps it off the window, so no hover highlight or tooltip shows in the shot.
-            f"-screen 0 {window_size[0] * 5}x{window_size[1] * 5}x24",
-            rerun_executable(),
-            str(rrd),
-            "--window-size",
-            f"{window_size[0]}x{window_size[1]}",
-            "--screenshot-to",
-            str(raw),
-        ]
-        completed = subprocess.run(
-            command, capture_output=True, text=True, timeout=timeout, check=False
-        )
+        try:
+            client = ViewerClient.spawn(
+                headless=True,
+                port=_free_port(),
+                executable_path=rerun_executable(),
+                hide_welcome_screen=True,
+            )
+        except Exception as error:  # the viewer reports a missing GPU stack in many ways
+            raise OutputError(f"cannot start a headless rerun viewer: {error}") from None
+        try:
+            client.open([str(rrd)])
+            time.sleep(settle)  # loading and the first frames with every chunk take a while
+            client.save_screenshot(str(raw))
+        finally:
+            client.quit()
         if not raw.exists():
-            tail = (completed.stderr or completed.stdout).strip().splitlines()[-3:]
-            raise OutputError(f"{rrd}: the viewer wrote no screenshot: {' | '.join(tail)}")
+            raise OutputError(f"{rrd}: the viewer wrote no screenshot")
         _shrink(raw, png, width, colors)
     return png
 
@@ -86,17 +91,14 @@ def _shrink(raw: Path, png: Path, width: int | None, colors: int | None) -> None
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point: ``python -m gridmap.viz.screenshot IN.rrd OUT.png``."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("rrd")
     parser.add_argument("png")
-    parser.add_argument("--window-size", default="1400x800", help="viewer window, e.g. 1400x800")
+    parser.add_argument("--settle", type=float, default=8.0, help="seconds to let it render")
     parser.add_argument("--width", type=int, default=1400, help="width of the saved PNG")
     options = parser.parse_args(argv)
-    size = tuple(int(v) for v in options.window_size.lower().split("x"))
     try:
-        path = take_screenshot(
-            options.rrd, options.png, window_size=(size[0], size[1]), width=options.width
-        )
+        path = take_screenshot(options.rrd, options.png, settle=options.settle, width=options.width)
     except OutputError as error:
         parser.exit(1, f"error: {error}\n")
     sys.stdout.write(f"{path}: {path.stat().st_size // 1024} KB\n")
