@@ -119,6 +119,13 @@ class BufferRegion:
         )
 
 
+def _make_region(i: int, j: int, ni: int, nj: int, quadrant: Quadrant) -> BufferRegion:
+    """A BufferRegion from trusted ints, skipping argument parsing (hot paths)."""
+    region = object.__new__(BufferRegion)
+    region._start, region._size, region._quadrant = (i, j), (ni, nj), quadrant
+    return region
+
+
 @dataclass(frozen=True)
 class SubmapInformation:
     """Result of :func:`get_submap_information` (grid_map's getSubmapInformation outputs)."""
@@ -538,7 +545,7 @@ def _buffer_regions(
                 if top
                 else (Quadrant.BOTTOM_LEFT if left else Quadrant.BOTTOM_RIGHT)
             )
-            regions.append(BufferRegion((i, j), (ni, nj), quadrant))
+            regions.append(_make_region(i, j, ni, nj, quadrant))
     return regions
 
 

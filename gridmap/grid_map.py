@@ -26,10 +26,8 @@ _NAN = math.nan
 
 
 def _region(i: int, j: int, ni: int, nj: int) -> BufferRegion:
-    """A BufferRegion of trusted ints, without argument parsing (move is a hot path)."""
-    region = object.__new__(BufferRegion)
-    region._start, region._size, region._quadrant = (i, j), (ni, nj), Quadrant.UNDEFINED
-    return region
+    """A cleared region of move(), built without argument parsing (move is a hot path)."""
+    return _g._make_region(i, j, ni, nj, Quadrant.UNDEFINED)
 
 
 def _round_half_away(value: float) -> int:
