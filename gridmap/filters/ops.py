@@ -43,6 +43,17 @@ def _row_runs(footprint: np.ndarray) -> list[tuple[int, int, int]] | None:
     return runs
 
 
+def _row_prefix(data: np.ndarray, margin: int) -> np.ndarray:
+    """Running sums along the rows of ``data`` padded by ``margin`` zero columns on each side,
+    with a leading 0: ``prefix[:, b] - prefix[:, a]`` sums padded columns a … b-1."""
+    n0, n1 = data.shape
+    prefix = np.empty((n0, n1 + 2 * margin + 1))
+    prefix[:, : margin + 1] = 0.0
+    np.cumsum(data, axis=1, out=prefix[:, margin + 1 : margin + 1 + n1])
+    prefix[:, margin + 1 + n1 :] = prefix[:, margin + n1 : margin + n1 + 1]
+    return prefix
+
+
 def correlate(data: np.ndarray, footprint: np.ndarray) -> np.ndarray:
     """Sum of ``data`` (float64) over ``footprint`` (odd-sized, centred) around each cell;
     cells outside the map count as 0.
@@ -61,8 +72,7 @@ def correlate(data: np.ndarray, footprint: np.ndarray) -> np.ndarray:
         )
     n0, n1 = data.shape
     m1 = footprint.shape[1] // 2
-    prefix = np.zeros((n0, n1 + 2 * m1 + 1))
-    np.cumsum(np.pad(data, ((0, 0), (m1, m1))), axis=1, out=prefix[:, 1:])
+    prefix = _row_prefix(data, m1)
     out = np.zeros((n0, n1))
     row_sums: dict[tuple[int, int], np.ndarray] = {}
     for di, lo, hi in runs:
@@ -160,21 +170,40 @@ def sliding_windows(
                 block = data[r0 + ro : r1 - 1 + ro + rk, c0 + co : c1 - 1 + co + ck]
                 yield slice(r0, r1), slice(c0, c1), sliding_window_view(block, (rk, ck))
         return
+    if edge_handling not in ("empty", "mean"):
+        raise ValueError(f"unknown edge handling {edge_handling!r}")
     padded = np.full((n0 + 2 * m, n1 + 2 * m), np.nan, dtype=data.dtype)
     padded[m : m + n0, m : m + n1] = data
-    windows = sliding_window_view(padded, (k, k))
-    if edge_handling == "empty":
-        yield slice(0, n0), slice(0, n1), windows
-        return
-    if edge_handling != "mean":
-        raise ValueError(f"unknown edge handling {edge_handling!r}")
-    # The fill value is the mean of the finite values inside the map part of the window.
-    fill = finite_mean(data, np.ones((k, k), dtype=bool))
-    outside = np.ones_like(padded, dtype=bool)
+    padded_windows = sliding_window_view(padded, (k, k))
+    if n0 < k or n1 < k:
+        blocks = [(slice(0, n0), slice(0, n1))]
+    else:
+        # Interior windows lie inside the map: plain views, nothing to fill.
+        yield slice(m, n0 - m), slice(m, n1 - m), sliding_window_view(data, (k, k))
+        blocks = [
+            (slice(0, m), slice(0, n1)),
+            (slice(n0 - m, n0), slice(0, n1)),
+            (slice(m, n0 - m), slice(0, m)),
+            (slice(m, n0 - m), slice(n1 - m, n1)),
+        ]
+    outside = np.ones(padded.shape, dtype=bool)
     outside[m : m + n0, m : m + n1] = False
     outside_windows = sliding_window_view(outside, (k, k))
-    filled = np.where(outside_windows, fill[:, :, None, None].astype(data.dtype), windows)
-    yield slice(0, n0), slice(0, n1), filled
+    for rows, cols in blocks:
+        if rows.stop <= rows.start or cols.stop <= cols.start:
+            continue
+        windows = padded_windows[rows, cols]
+        if edge_handling == "empty":
+            yield rows, cols, windows
+            continue
+        # The fill value is the mean of the finite values inside the map part of the window.
+        finite = np.isfinite(windows)
+        count = finite.sum(axis=(2, 3))
+        total = np.where(finite, windows, 0.0).sum(axis=(2, 3), dtype=np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fill = np.where(count > 0, total / np.maximum(count, 1), np.nan).astype(data.dtype)
+        filled = np.where(outside_windows[rows, cols], fill[:, :, None, None], windows)
+        yield rows, cols, filled
 
 
 # -----------------------------------------------------------------------------------------
@@ -238,52 +267,132 @@ def _smallest_eigenpairs(
     to ``eigh``.
     """
     a00, a01, a02, a11, a12, a22 = entries
-    q = (a00 + a11 + a22) / 3.0
-    p1 = a01 * a01 + a02 * a02 + a12 * a12
-    p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1
-    p = np.sqrt(p2 / 6.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.where(p > 0, 1.0 / p, 0.0)
-        b00, b11, b22 = (a00 - q) * inv, (a11 - q) * inv, (a22 - q) * inv
-        b01, b02, b12 = a01 * inv, a02 * inv, a12 * inv
+        q = (a00 + a11 + a22) / 3.0
+        d00, d11, d22 = a00 - q, a11 - q, a22 - q
+        p1 = a01 * a01 + a02 * a02 + a12 * a12
+        p = np.sqrt((d00 * d00 + d11 * d11 + d22 * d22 + 2.0 * p1) / 6.0)
+        # det((A - qI) / p) / 2, clipped to the domain of arccos
         det = (
-            b00 * (b11 * b22 - b12 * b12)
-            - b01 * (b01 * b22 - b12 * b02)
-            + b02 * (b01 * b12 - b11 * b02)
+            d00 * (d11 * d22 - a12 * a12)
+            - a01 * (a01 * d22 - a12 * a02)
+            + a02 * (a01 * a12 - d11 * a02)
         )
-        phi = np.arccos(np.clip(det / 2.0, -1.0, 1.0)) / 3.0
+        half_det = np.where(p > 0, det / (2.0 * p * p * p), 0.0)
+        phi = np.arccos(np.clip(half_det, -1.0, 1.0)) / 3.0
         high = q + 2.0 * p * np.cos(phi)
         low = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
         mid = 3.0 * q - high - low
     eigenvalues = np.stack([low, mid, high], axis=1)
-    # Rows of M = A - λ_min I (symmetric, so rows = columns).
+    # Rows of M = A - λ_min I (symmetric, so rows = columns). The normal is the cross product
+    # of two independent rows; rows 0 and 1 nearly always are, the others are tried only where
+    # they are not.
     m00, m11, m22 = a00 - low, a11 - low, a22 - low
     rows = ((m00, a01, a02), (a01, m11, a12), (a02, a12, m22))
-    best = None
-    best_length = None
-    for first, second in ((0, 1), (0, 2), (1, 2)):
-        (u0, u1, u2), (w0, w1, w2) = rows[first], rows[second]
-        c = (u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0)
-        length = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
-        if best is None:
-            best, best_length = c, length
-        else:
-            take = length > best_length
-            best = tuple(np.where(take, ci, bi) for ci, bi in zip(c, best, strict=True))
-            best_length = np.where(take, length, best_length)
     scale = m00 * m00 + m11 * m11 + m22 * m22 + 2.0 * p1
+    scale2 = np.maximum(scale * scale, 1e-300)
+
+    def cross(first: int, second: int, keep: np.ndarray | slice) -> tuple[np.ndarray, ...]:
+        (u0, u1, u2), (w0, w1, w2) = ([c[keep] for c in rows[k]] for k in (first, second))
+        c = (u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0)
+        return (*c, c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+
+    x, y, z, length = cross(0, 1, slice(None))
+    weak = ~(length > 1e-6 * scale2)
+    if weak.any():
+        best = [v[weak] for v in (x, y, z, length)]
+        for first, second in ((0, 2), (1, 2)):
+            other = cross(first, second, weak)
+            take = other[3] > best[3]
+            best = [np.where(take, o, b) for o, b in zip(other, best, strict=True)]
+        x[weak], y[weak], z[weak], length[weak] = best
     # A cross product that is tiny against the rows means the smallest eigenvalue is repeated
     # or the matrix is (nearly) a multiple of the identity: let LAPACK decide.
-    shaky = ~(best_length > 1e-20 * np.maximum(scale * scale, 1e-300))
+    shaky = ~(length > 1e-20 * scale2)
     with np.errstate(invalid="ignore", divide="ignore"):
-        norm = np.sqrt(best_length)
-        vector = np.stack([best[0] / norm, best[1] / norm, best[2] / norm], axis=1)
+        inverse = 1.0 / np.sqrt(length)
+        vector = np.stack([x * inverse, y * inverse, z * inverse], axis=1)
     if shaky.any():
-        entries = [e[shaky] for e in (a00, a01, a02, a01, a11, a12, a02, a12, a22)]
-        w, v = np.linalg.eigh(np.stack(entries, axis=1).reshape(-1, 3, 3))
+        full = [e[shaky] for e in (a00, a01, a02, a01, a11, a12, a02, a12, a22)]
+        w, v = np.linalg.eigh(np.stack(full, axis=1).reshape(-1, 3, 3))
         eigenvalues[shaky] = w
         vector[shaky] = v[:, :, 0]
     return eigenvalues, vector
+
+
+def _mask_moments(finite: np.ndarray, footprint: np.ndarray) -> list[np.ndarray] | None:
+    """Σw, Σw·di, Σw·dj, Σw·di², Σw·di·dj, Σw·dj² over ``footprint`` (w the 0/1 mask, di, dj
+    the neighbour's row and column offsets), or None when they could be inexact.
+
+    The sums are integers well below 2^24, so OpenCV's fast single-precision correlation,
+    rounded to the nearest integer, is exact.
+    """
+    import cv2
+
+    m0, m1 = footprint.shape[0] // 2, footprint.shape[1] // 2
+    di = np.arange(-m0, m0 + 1, dtype=np.float64)[:, None]
+    dj = np.arange(-m1, m1 + 1, dtype=np.float64)[None, :]
+    disk = footprint.astype(np.float64)
+    kernels = [disk, disk * di, disk * dj, disk * di * di, disk * di * dj, disk * dj * dj]
+    if max(np.abs(k).sum() for k in kernels) > 2**20:
+        return None
+    mask = finite.astype(np.float32)
+    return [
+        np.rint(
+            cv2.filter2D(mask, cv2.CV_32F, k.astype(np.float32), borderType=cv2.BORDER_CONSTANT)
+        ).astype(np.float64)
+        for k in kernels
+    ]
+
+
+def _height_moments(z: np.ndarray, footprint: np.ndarray) -> list[np.ndarray]:
+    """Σz, Σz·di, Σz·dj, Σz² over a row-convex ``footprint`` (float64, running sums)."""
+    runs = _row_runs(np.asarray(footprint, dtype=bool))
+    n0, n1 = z.shape
+    if runs is None:
+        m0, m1 = footprint.shape[0] // 2, footprint.shape[1] // 2
+        di = np.arange(-m0, m0 + 1)[:, None] * footprint
+        dj = np.arange(-m1, m1 + 1)[None, :] * footprint
+        return [
+            correlate(z, footprint),
+            _weighted(z, di),
+            _weighted(z, dj),
+            correlate(z * z, footprint),
+        ]
+    m1 = footprint.shape[1] // 2
+    cols = np.arange(n1, dtype=np.float64)
+    prefixes = [_row_prefix(a, m1) for a in (z, z * cols, z * z)]
+    sums = [np.zeros((n0, n1)) for _ in range(4)]
+    cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for di, lo, hi in runs:
+        if abs(di) >= n0:
+            continue
+        if (lo, hi) not in cache:
+            a, b = slice(lo + m1, lo + m1 + n1), slice(hi + m1 + 1, hi + m1 + 1 + n1)
+            s0 = prefixes[0][:, b] - prefixes[0][:, a]
+            s1 = prefixes[1][:, b] - prefixes[1][:, a] - cols * s0  # Σ z·(column - j)
+            s2 = prefixes[2][:, b] - prefixes[2][:, a]
+            cache[(lo, hi)] = (s0, s1, s2)
+        s0, s1, s2 = cache[(lo, hi)]
+        dst = slice(0, n0 - di) if di >= 0 else slice(-di, n0)
+        src = slice(di, n0) if di >= 0 else slice(0, n0 + di)
+        sums[0][dst] += s0[src]
+        if di:
+            sums[1][dst] += di * s0[src]
+        sums[2][dst] += s1[src]
+        sums[3][dst] += s2[src]
+    return sums
+
+
+def _weighted(data: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    import cv2
+
+    return cv2.filter2D(
+        np.ascontiguousarray(data, dtype=np.float64),
+        cv2.CV_64F,
+        np.ascontiguousarray(kernel, dtype=np.float64),
+        borderType=cv2.BORDER_CONSTANT,
+    )
 
 
 def local_planes(
@@ -296,33 +405,39 @@ def local_planes(
     cells only, in ``np.nonzero(cells)`` order: count (N,), eigenvalues (N, 3) ascending of the
     population covariance (divided by the number of points, as grid_map computes it) and the
     eigenvector (N, 3) of the smallest eigenvalue; NaN where fewer than 3 points.
+
+    Coordinates are taken relative to each cell (x = -resolution·di, y = -resolution·dj for a
+    neighbour at row/column offset di, dj), which leaves the covariance unchanged and keeps the
+    sums small; heights are centred on their mean for the same reason.
     """
-    n0, n1 = height.shape
     finite = np.isfinite(height)
     z = np.where(finite, height, 0.0)
     if finite.any():
-        # Centring keeps the sums of squares well conditioned; covariance does not change.
         z = np.where(finite, z - z[finite].mean(), 0.0)
-    x = np.broadcast_to(-resolution * np.arange(n0, dtype=np.float64)[:, None], (n0, n1))
-    y = np.broadcast_to(-resolution * np.arange(n1, dtype=np.float64)[None, :], (n0, n1))
-    w = finite.astype(np.float64)
-    x = x - x.mean()
-    y = y - y.mean()
+    mask = _mask_moments(finite, footprint)
+    if mask is None:
+        m0, m1 = footprint.shape[0] // 2, footprint.shape[1] // 2
+        di = np.arange(-m0, m0 + 1)[:, None]
+        dj = np.arange(-m1, m1 + 1)[None, :]
+        w = finite.astype(np.float64)
+        mask = [correlate(w, footprint)] + [
+            _weighted(w, footprint * k) for k in (di, dj, di * di, di * dj, dj * dj)
+        ]
+    heights = _height_moments(z, footprint)
     rows, cols = np.nonzero(cells)
-
-    def moment(values: np.ndarray) -> np.ndarray:
-        return correlate(values, footprint)[rows, cols]
-
-    count = np.rint(moment(w))
+    sw, s_i, s_j, s_ii, s_ij, s_jj = (m[rows, cols] for m in mask)
+    sz, sz_i, sz_j, szz = (h[rows, cols] for h in heights)
+    count = sw
+    r = resolution
     with np.errstate(invalid="ignore", divide="ignore"):
         n = np.maximum(count, 1.0)
-        mx, my, mz = moment(w * x) / n, moment(w * y) / n, moment(z) / n
-        cxx = moment(w * x * x) / n - mx * mx
-        cxy = moment(w * x * y) / n - mx * my
-        cxz = moment(x * z) / n - mx * mz
-        cyy = moment(w * y * y) / n - my * my
-        cyz = moment(y * z) / n - my * mz
-        czz = moment(z * z) / n - mz * mz
+        mi, mj, mz = s_i / n, s_j / n, sz / n
+        cxx = r * r * (s_ii / n - mi * mi)
+        cxy = r * r * (s_ij / n - mi * mj)
+        cyy = r * r * (s_jj / n - mj * mj)
+        cxz = -r * (sz_i / n - mi * mz)
+        cyz = -r * (sz_j / n - mj * mz)
+        czz = szz / n - mz * mz
     usable = count >= 3
     eigenvalues = np.full((rows.size, 3), np.nan)
     normal = np.full((rows.size, 3), np.nan)
