@@ -41,10 +41,13 @@ METHODS = ("nearest", "linear", "cubic_convolution", "cubic")
 _CONVOLUTION = np.array(
     [[0.0, 2.0, 0.0, 0.0], [-1.0, 0.0, 1.0, 0.0], [2.0, -5.0, 4.0, -1.0], [-1.0, 3.0, -3.0, 1.0]]
 )
+_CONVOLUTION_ROWS = _CONVOLUTION.tolist()
 # Bicubic Hermite coefficient matrix (coefficients = B · F · Bᵀ).
 _BICUBIC = np.array(
     [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [-3.0, 3.0, -2.0, -1.0], [2.0, -2.0, 1.0, 1.0]]
 )
+
+_BICUBIC_ROWS = _BICUBIC.tolist()
 
 
 def _check_method(method: Any) -> None:
@@ -337,8 +340,81 @@ def at_position(
         return float(arr[idx])
     if method == "linear":
         return _linear_scalar(m, arr, px, py)
-    value = at_positions(m, layer, ((px, py),), method)[0]
-    return float(value)
+    cubic = _cubic_scalar if method == "cubic" else _cubic_convolution_scalar
+    value = cubic(_ScalarGrid(m, arr), px, py)
+    if math.isfinite(value):
+        return float(np.float32(value))
+    return _linear_scalar(m, arr, px, py)
+
+
+class _ScalarGrid:
+    """One layer read in unwrapped index space, clamped to the map (pure Python, one position)."""
+
+    def __init__(self, m: GridMap, arr: np.ndarray) -> None:
+        self.arr = arr
+        (self.n0, self.n1), (self.s0, self.s1), self.r = m._size, m._start, m._resolution
+        (lx, ly), (cx, cy) = m._length, m._position
+        self.length, self.position = (lx, ly), (cx, cy)
+        self.first_x = cx + (0.5 * lx - 0.5 * self.r)
+        self.first_y = cy + (0.5 * ly - 0.5 * self.r)
+
+    def cell(self, px: float, py: float) -> tuple[int, int]:
+        (lx, ly), (cx, cy) = self.length, self.position
+        idx = _g._index_from_position(px, py, lx, ly, cx, cy, self.r, self.n0, self.n1, 0, 0)
+        assert idx is not None
+        return idx
+
+    def __call__(self, u: int, v: int) -> float:
+        u = 0 if u < 0 else (self.n0 - 1 if u >= self.n0 else u)
+        v = 0 if v < 0 else (self.n1 - 1 if v >= self.n1 else v)
+        return float(self.arr[(u + self.s0) % self.n0, (v + self.s1) % self.n1])
+
+
+def _convolve(t: float, f: Sequence[float]) -> float:
+    """Keys' cubic convolution on samples at t = −1, 0, 1, 2 (grid_map's convolve1D)."""
+    temp = [sum(c * x for c, x in zip(row, f, strict=True)) for row in _CONVOLUTION_ROWS]
+    return 0.5 * (temp[0] + t * temp[1] + t * t * temp[2] + t * t * t * temp[3])
+
+
+def _cubic_convolution_scalar(g: _ScalarGrid, px: float, py: float) -> float:
+    u, v = g.cell(px, py)
+    r = g.r
+    tx = (px - (g.first_x - r * u)) / r
+    ty = (py - (g.first_y - r * v)) / r
+    rows = [
+        _convolve(tx, [g(u + 1, vv), g(u, vv), g(u - 1, vv), g(u - 2, vv)])
+        for vv in (v + 1, v, v - 1, v - 2)
+    ]
+    return _convolve(ty, rows)
+
+
+def _cubic_scalar(g: _ScalarGrid, px: float, py: float) -> float:
+    u, v = g.cell(px, py)
+    r = g.r
+    n0, n1 = g.n0, g.n1
+    above_x = px > g.first_x - r * u
+    above_y = py > g.first_y - r * v
+    left = min(max(u if above_x else u + 1, 0), n0 - 1)
+    right = min(max(u - 1 if above_x else u, 0), n0 - 1)
+    bottom = min(max(v if above_y else v + 1, 0), n1 - 1)
+    top = min(max(v - 1 if above_y else v, 0), n1 - 1)
+    f = [[0.0] * 4 for _ in range(4)]
+    for a, ua in enumerate((left, right)):
+        for b, vb in enumerate((bottom, top)):
+            f[a][b] = g(ua, vb)
+            f[2 + a][b] = (g(ua - 1, vb) - g(ua + 1, vb)) / (2.0 * r) * r
+            f[a][2 + b] = (g(ua, vb - 1) - g(ua, vb + 1)) / (2.0 * r) * r
+            mixed = g(ua - 1, vb - 1) - g(ua - 1, vb + 1) - g(ua + 1, vb - 1) + g(ua + 1, vb + 1)
+            f[2 + a][2 + b] = mixed / (4.0 * r * r) * r * r
+    tx = (px - (g.first_x - r * left)) / r
+    ty = (py - (g.first_y - r * bottom)) / r
+    b = _BICUBIC_ROWS
+    # coefficients = B · F · Bᵀ
+    fb = [[sum(f[i][k] * b[j][k] for k in range(4)) for j in range(4)] for i in range(4)]
+    coeff = [[sum(b[i][k] * fb[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+    xs = (1.0, tx, tx * tx, tx * tx * tx)
+    ys = (1.0, ty, ty * ty, ty * ty * ty)
+    return sum(xs[i] * sum(coeff[i][j] * ys[j] for j in range(4)) for i in range(4))
 
 
 def _linear_scalar(m: GridMap, arr: np.ndarray, px: float, py: float) -> float:
