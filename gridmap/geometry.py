@@ -634,7 +634,10 @@ def increment_index_for_submap(
 
 
 def _as_points(values: Any, name: str, dtype: Any) -> np.ndarray:
-    arr = np.asarray(values, dtype=dtype)
+    try:
+        arr = np.asarray(values, dtype=dtype)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an (N, 2) array of numbers") from None
     if arr.ndim == 1 and arr.shape[0] == 2:
         arr = arr.reshape(1, 2)
     if arr.ndim != 2 or arr.shape[1] != 2:

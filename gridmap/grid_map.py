@@ -247,7 +247,10 @@ class GridMap:
                 self._data[layer] = self._new_layer_view()
             self._data[layer].fill(fill)
             return
-        arr = np.asarray(value)
+        try:
+            arr = np.asarray(value, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise ValueError(f"value for layer '{layer}' must be numeric") from None
         if arr.shape != self._size:
             raise ValueError(
                 f"value for layer '{layer}' has shape {arr.shape}, map size is {self._size}"
@@ -473,7 +476,10 @@ class GridMap:
 
     def set_unwrapped(self, layer: str, array: Any) -> None:
         """Write ``array`` given in unwrapped order into ``layer`` (added if missing)."""
-        arr = np.asarray(array)
+        try:
+            arr = np.asarray(array, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise ValueError("array must be numeric") from None
         if arr.shape != self._size:
             raise ValueError(f"array has shape {arr.shape}, map size is {self._size}")
         if layer not in self._data:

@@ -741,3 +741,17 @@ def test_pickle_round_trip():
 def test_duplicate_layer_names_rejected():
     with pytest.raises(ValueError, match="unique"):
         GridMap(["a", "a"])
+
+
+def test_non_numeric_input_is_value_error_naming_the_argument():
+    m = make_map()
+    with pytest.raises(ValueError, match="positions"):
+        m.get_indices([("a", "b")])
+    with pytest.raises(ValueError, match="value"):
+        m.add("b", np.full((5, 4), "x"))
+    with pytest.raises(ValueError, match="array"):
+        m.set_unwrapped("a", [["x"] * 4] * 5)
+    with pytest.raises(ValueError, match="index"):
+        m.at("a", (1.5, 0))
+    with pytest.raises(ValueError, match="layer"):
+        m.add(3, 1.0)
