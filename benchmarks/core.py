@@ -324,6 +324,92 @@ def submap_wrapped() -> Case:
 
 
 # ---------------------------------------------------------------------------------------------
+# region masks (regions helper; the helpers live in benchmarks/core_regions.py)
+
+
+def _circle_case(moved: bool) -> Case:
+    from core_regions import loop_rows, sampled_rows
+
+    from gridmap.iterators import CircleIterator
+
+    m = big_map(moved)
+    x, y = m.cell_positions()
+    cx, cy, radius = float(m.position[0]) + 0.3, float(m.position[1]) + 0.2, 2.0
+    it = CircleIterator(m, (cx, cy), radius)
+    rows = sampled_rows(it._start, it._size, 10)
+    return Case(
+        operation="circle r=2 m mask()" + (" (moved map)" if moved else ""),
+        size=f"{it.submap_size[0]}x{it.submap_size[1]} of 1000x1000",
+        items=int(np.prod(it.submap_size)),
+        run=lambda: CircleIterator(m, (cx, cy), radius).mask(),
+        target_s=0.3e-3,
+        number=20,
+        references=[
+            Reference(
+                "python loop",
+                lambda: loop_rows(
+                    m, rows, it._start, it._size,
+                    lambda px, py: (px - cx) ** 2 + (py - cy) ** 2 <= radius * radius,
+                ),
+                scale=int(it._size[0]) / len(rows),
+            ),
+            Reference("naive numpy", lambda: (x - cx) ** 2 + (y - cy) ** 2 <= radius * radius),
+        ],
+    )  # fmt: skip
+
+
+def _polygon_case(moved: bool) -> Case:
+    from core_regions import loop_rows, polygon_inside_scalar, quarter_polygon, sampled_rows
+
+    from gridmap.iterators import PolygonIterator
+    from gridmap.polygon import Polygon
+
+    m = big_map(moved)
+    x, y = m.cell_positions()
+    pts = np.column_stack([x.ravel(), y.ravel()])
+    poly = Polygon(quarter_polygon().vertices + m.position)  # same place relative to the map
+    inside = polygon_inside_scalar(poly.vertices)
+    it = PolygonIterator(m, poly)
+    rows = sampled_rows(it._start, it._size, 25)
+    return Case(
+        operation="polygon 12 v. mask()" + (" (moved map)" if moved else ""),
+        size=f"{poly.area():.0f} m2, {it.submap_size[0]}x{it.submap_size[1]}",
+        items=int(np.prod(it.submap_size)),
+        run=lambda: PolygonIterator(m, poly).mask(),
+        target_s=2e-3,
+        number=5,
+        references=[
+            Reference(
+                "python loop",
+                lambda: loop_rows(m, rows, it._start, it._size, inside),
+                scale=int(it._size[0]) / len(rows),
+            ),
+            Reference("naive numpy", lambda: poly.is_inside(pts)),
+        ],
+    )  # fmt: skip
+
+
+@case
+def circle_mask_plain() -> Case:
+    return _circle_case(moved=False)
+
+
+@case
+def circle_mask_moved() -> Case:
+    return _circle_case(moved=True)
+
+
+@case
+def polygon_mask_plain() -> Case:
+    return _polygon_case(moved=False)
+
+
+@case
+def polygon_mask_moved() -> Case:
+    return _polygon_case(moved=True)
+
+
+# ---------------------------------------------------------------------------------------------
 
 
 def format_time(seconds: float) -> str:

@@ -64,6 +64,35 @@ def quarter_polygon() -> Polygon:
     return Polygon(np.column_stack([2.2 + radius * np.cos(theta), 1.9 + radius * np.sin(theta)]))
 
 
+def sampled_rows(start: np.ndarray, size: np.ndarray, row_step: int) -> range:
+    """Every ``row_step``-th unwrapped row of a bounding submap (the loop's subsample)."""
+    return range(int(start[0]), int(start[0] + size[0]), row_step)
+
+
+def loop_rows(
+    m: GridMap,
+    rows: range,
+    start: np.ndarray,
+    size: np.ndarray,
+    inside: Callable[[float, float], bool],
+) -> np.ndarray:
+    """Per-cell Python loop over the given unwrapped rows of a bounding submap (as grid_map's
+    iterators test each cell), filling a buffer-order mask."""
+    n0, n1 = (int(v) for v in m.size)
+    s0, s1 = (int(v) for v in m.start_index)
+    r = m.resolution
+    fx = float(m.position[0]) + (0.5 * float(m.length[0]) - 0.5 * r)
+    fy = float(m.position[1]) + (0.5 * float(m.length[1]) - 0.5 * r)
+    mask = np.zeros((n0, n1), dtype=bool)
+    for ui in rows:
+        x = fx - r * ui
+        bi = (ui + s0) % n0
+        for uj in range(int(start[1]), int(start[1] + size[1])):
+            if inside(x, fy - r * uj):
+                mask[bi, (uj + s1) % n1] = True
+    return mask
+
+
 def loop_over_submap(
     m: GridMap,
     start: np.ndarray,
@@ -71,24 +100,12 @@ def loop_over_submap(
     inside: Callable[[float, float], bool],
     row_step: int,
 ) -> float:
-    """Seconds for a per-cell Python loop over the bounding submap, scaled from every
+    """Seconds for the per-cell loop over the whole submap, scaled from every
     ``row_step``-th row."""
-    n0, n1 = (int(v) for v in m.size)
-    s0, s1 = (int(v) for v in m.start_index)
-    r = m.resolution
-    fx = float(m.position[0]) + (0.5 * float(m.length[0]) - 0.5 * r)
-    fy = float(m.position[1]) + (0.5 * float(m.length[1]) - 0.5 * r)
-    rows = range(int(start[0]), int(start[0] + size[0]), row_step)
-    mask = np.zeros((n0, n1), dtype=bool)
+    rows = sampled_rows(start, size, row_step)
     t0 = time.perf_counter()
-    for ui in rows:
-        x = fx - r * ui
-        bi = (ui + s0) % n0
-        for uj in range(int(start[1]), int(start[1] + size[1])):
-            if inside(x, fy - r * uj):
-                mask[bi, (uj + s1) % n1] = True
-    elapsed = time.perf_counter() - t0
-    return elapsed * (size[0] / max(1, len(rows)))
+    loop_rows(m, rows, start, size, inside)
+    return (time.perf_counter() - t0) * (size[0] / max(1, len(rows)))
 
 
 def polygon_inside_scalar(vertices: np.ndarray) -> Callable[[float, float], bool]:

@@ -207,6 +207,35 @@ def _interval_offsets(
     return offset, width
 
 
+def _runs_mask(
+    geometry: _Geometry, b0: int, b1: int, first: NDArray[np.intp], stop: NDArray[np.intp]
+) -> NDArray[np.bool_]:
+    """Full buffer-order mask from one run of columns per block row, written in one pass.
+
+    Block row k is buffer row (b0 + k) mod n0 with True on buffer columns b1 + [first, stop);
+    the columns must not wrap. The flat mask is then alternating False/True runs, which
+    ``np.repeat`` writes directly (no zero fill, no temporary block).
+    """
+    n0, n1 = (int(v) for v in geometry.size)
+    ni = first.shape[0]
+    width = np.maximum(stop - first, 0)
+    rows = np.arange(b0, b0 + ni)
+    if b0 + ni > n0:  # rows wrap: emit the runs in increasing buffer row order
+        head = n0 - b0
+        order = np.concatenate([np.arange(head, ni), np.arange(head)])
+        rows, first, width = rows[order] % n0, first[order], width[order]
+    run_start = rows * n1 + (b1 + first)
+    run_end = run_start + width
+    counts = np.empty(2 * ni + 1, dtype=np.intp)
+    counts[1::2] = width
+    counts[0] = run_start[0]
+    counts[2:-1:2] = run_start[1:] - run_end[:-1]
+    counts[-1] = n0 * n1 - run_end[-1]
+    values = np.zeros(2 * ni + 1, dtype=bool)
+    values[1::2] = True
+    return np.repeat(values, counts).reshape(n0, n1)
+
+
 def _readonly(array: NDArray[Any]) -> NDArray[Any]:
     array.flags.writeable = False
     return array
@@ -319,11 +348,13 @@ class _SubmapRegion(_CellIterator):
         intervals = self._row_intervals()
         if intervals is None:
             return _scatter_block(self._geometry, self._full_block(), self._start)
-        # Compare straight into the (up to four) buffer pieces of the mask: no block copy.
         g = self._geometry
+        b0, b1 = (int(v) for v in (self._start + g.start) % g.size)
+        if b1 + int(self._size[1]) <= int(g.size[1]):
+            return _runs_mask(g, b0, b1, *intervals)
+        # Compare straight into the (up to four) buffer pieces of the mask: no block copy.
         offset, width = _interval_offsets(*intervals, int(self._size[1]))
         mask = np.zeros(tuple(int(v) for v in g.size), dtype=bool)
-        b0, b1 = (int(v) for v in (self._start + g.start) % g.size)
         for dst_rows, src_rows in _wrapped_slices(b0, offset.shape[0], int(g.size[0])):
             for dst_cols, src_cols in _wrapped_slices(b1, offset.shape[1], int(g.size[1])):
                 np.less(offset[src_rows, src_cols], width[src_rows], out=mask[dst_rows, dst_cols])
