@@ -9,6 +9,7 @@ grid_map's packed colour layers (0xRRGGBB stored in the float's bit pattern, PCL
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -86,6 +87,9 @@ def finite_range(values: np.ndarray) -> tuple[float, float]:
     return low, high
 
 
+_PERCENTILE_SAMPLES = 20_000
+
+
 def robust_range(
     values: np.ndarray, low_percentile: float = 1.0, high_percentile: float = 99.0
 ) -> tuple[float, float]:
@@ -94,6 +98,8 @@ def robust_range(
     finite = np.asarray(values)[np.isfinite(values)]
     if finite.size == 0:
         return 0.0, 1.0
+    if finite.size > _PERCENTILE_SAMPLES:  # evenly spaced sample: colours need no exact rank
+        finite = finite[:: finite.size // _PERCENTILE_SAMPLES]
     low, high = (float(v) for v in np.percentile(finite, [low_percentile, high_percentile]))
     if high <= low:
         return finite_range(finite)
@@ -114,15 +120,29 @@ def apply_colormap(
     value_range: tuple[float, float] | None = None,
     nan_alpha: int = 0,
 ) -> np.ndarray:
-    """RGBA ``uint8`` of shape ``values.shape + (4,)``; NaN/inf cells get alpha ``nan_alpha``."""
+    """RGBA ``uint8`` of shape ``values.shape + (4,)``; NaN/inf cells get alpha ``nan_alpha``.
+
+    Values are quantized to the colour map's 256 entries (as the PNG export does), which keeps
+    this a single table lookup.
+    """
     values = np.asarray(values)
-    rgb = get_colormap(colormap)(np.nan_to_num(normalize(values, value_range), nan=0.0))
-    rgba = np.empty((*values.shape, 4), dtype=np.uint8)
-    rgba[..., :3] = np.round(rgb * 255.0).astype(np.uint8)
+    lut = colormap_table(colormap)
+    t = np.nan_to_num(normalize(values, value_range), nan=0.0)
+    rgba = lut[np.rint(t * 255.0).astype(np.intp)]
     finite = np.isfinite(values)
-    rgba[..., 3] = np.where(finite, 255, nan_alpha).astype(np.uint8)
-    rgba[..., :3][~finite] = 0
+    if not finite.all():
+        rgba[~finite] = (0, 0, 0, nan_alpha)
     return rgba
+
+
+@functools.cache
+def colormap_table(name: str) -> np.ndarray:
+    """The (256, 4) RGBA uint8 table of colour map ``name`` (alpha 255); read-only."""
+    rgb = get_colormap(name)(np.linspace(0.0, 1.0, 256))
+    table = np.full((256, 4), 255, dtype=np.uint8)
+    table[:, :3] = np.round(rgb * 255.0).astype(np.uint8)
+    table.flags.writeable = False
+    return table
 
 
 def unpack_rgb(values: np.ndarray) -> np.ndarray:

@@ -68,38 +68,47 @@ def height_field_mesh(
     A triangle is kept when its three cells are finite, so the mesh covers holes' edges but never
     bridges a missing cell. Fully vectorized.
     """
-    heights = np.asarray(heights, dtype=np.float64)
+    heights = np.asarray(heights, dtype=np.float32)
     nx, ny = heights.shape
     valid = np.isfinite(heights)
-    new_index = np.cumsum(valid.ravel()) - 1
-    vertex_index = np.where(valid.ravel(), new_index, -1).reshape(nx, ny)
+    # Index of each valid cell among the valid cells (row-major); read only where valid.
+    vertex_index = (np.cumsum(valid.ravel(), dtype=np.int64) - 1).reshape(nx, ny)
 
-    a = vertex_index[:-1, :-1]  # (i, j)
-    b = vertex_index[1:, :-1]  # (i+1, j): −x
-    c = vertex_index[:-1, 1:]  # (i, j+1): −y
-    d = vertex_index[1:, 1:]
-    first = np.stack([a, b, c], axis=-1).reshape(-1, 3)
-    second = np.stack([b, d, c], axis=-1).reshape(-1, 3)
-    triangles = np.concatenate([first, second])
-    triangles = triangles[(triangles >= 0).all(axis=1)].astype(np.uint32)
+    head, tail = slice(None, -1), slice(1, None)
+    a_cells, b_cells = (head, head), (tail, head)  # (i, j) and (i+1, j), one cell along −x
+    c_cells, d_cells = (head, tail), (tail, tail)  # (i, j+1) along −y, and (i+1, j+1)
+    va, vb, vc, vd = (valid[s] for s in (a_cells, b_cells, c_cells, d_cells))
+    first, second = va & vb & vc, vb & vd & vc
+    n_first = int(first.sum())
+    triangles = np.empty((n_first + int(second.sum()), 3), dtype=np.uint32)
+    for column, cells in enumerate((a_cells, b_cells, c_cells)):
+        triangles[:n_first, column] = vertex_index[cells][first]
+    for column, cells in enumerate((b_cells, d_cells, c_cells)):
+        triangles[n_first:, column] = vertex_index[cells][second]
 
     cells = np.argwhere(valid)
-    vertices = np.stack([x[valid], y[valid], heights[valid]], axis=-1).astype(np.float32)
+    vertices = np.empty((len(cells), 3), dtype=np.float32)
+    vertices[:, 0] = x[valid]
+    vertices[:, 1] = y[valid]
+    vertices[:, 2] = heights[valid]
     return HeightFieldMesh(vertices, triangles, _normals(heights, resolution)[valid], cells)
 
 
 def _normals(heights: np.ndarray, resolution: float) -> np.ndarray:
     """Unit surface normals from central differences; (0, 0, 1) where undefined."""
     nx, ny = heights.shape
-    heights = np.where(np.isfinite(heights), heights, np.nan)
+    heights = np.where(np.isfinite(heights), heights, np.float32(np.nan)).astype(np.float32)
     with np.errstate(invalid="ignore"):
         dz_di = np.gradient(heights, axis=0) if nx > 1 else np.zeros_like(heights)
         dz_dj = np.gradient(heights, axis=1) if ny > 1 else np.zeros_like(heights)
     # i and j run along −x and −y, so dz/dx = −dz/di / r.
-    normals = np.stack([dz_di / resolution, dz_dj / resolution, np.ones_like(heights)], axis=-1)
-    normals[~np.isfinite(normals).all(axis=-1)] = (0.0, 0.0, 1.0)
-    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
-    return normals.astype(np.float32)
+    normals = np.empty((nx, ny, 3), dtype=np.float32)
+    normals[..., 0] = dz_di / resolution
+    normals[..., 1] = dz_dj / resolution
+    normals[..., 2] = 1.0
+    normals[~(np.isfinite(dz_di) & np.isfinite(dz_dj))] = (0.0, 0.0, 1.0)
+    normals /= np.sqrt(np.einsum("...k,...k->...", normals, normals))[..., None]
+    return normals
 
 
 def map_border(grid_map: Any, z: float = 0.0) -> np.ndarray:

@@ -149,6 +149,13 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
         check_layer(grid_map, layer)
 
     rec.log(entity_path, _geometry_values(grid_map))
+    # One colour range per layer, shared by the mesh and the layer's image.
+    ranges = dict(layer_ranges or {})
+    if value_range is not None:
+        ranges.setdefault(color_layer, value_range)
+    for layer in {*image_layers, color_layer} if images else {color_layer}:
+        if layer not in ranges and not is_packed_color_layer(layer):
+            ranges[layer] = robust_range(unwrapped_layer(grid_map, layer))
     n_vertices = 0
     if mesh:
         n_vertices = log_height_field(
@@ -158,7 +165,7 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
             height_layer,
             color_layer,
             colormap,
-            value_range=value_range,
+            value_range=ranges.get(color_layer),
         )
     if region:
         rec.log(
@@ -170,9 +177,6 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
             ),
         )
     if images:
-        ranges = dict(layer_ranges or {})
-        if value_range is not None:
-            ranges.setdefault(color_layer, value_range)
         for layer in image_layers:
             log_layer_image(
                 rec,
