@@ -158,8 +158,9 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
     """Bilinear into ``out`` for positions all strictly inside the map; False otherwise.
 
     The fast path: same cell choice as :func:`_linear` (and grid_map) but without the exact
-    index computation (well inside the map the containing cell is the nearest centre,
-    rint(t)), in cache-sized blocks with preallocated temporaries.
+    index computation (the block's origin is ceil(t) of the continuous index t; at a cell
+    centre grid_map's comparison decides), in cache-sized blocks with preallocated
+    temporaries. Positions whose block leaves the map are redone by the exact general path.
     """
     r = g.r
     bounds = ((g.first_x, g.n0), (g.first_y, g.n1))
@@ -167,10 +168,11 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
         # continuous unwrapped index t = (first − p)/r: cell k is centred at t = k
         lo = (first - pts[:, column].max()) / r
         hi = (first - pts[:, column].min()) / r
-        if not (lo > 1.0 and hi < n - 1.0 - 1e-6):  # also False for NaN
-            return False  # near an edge (or outside): the general path
+        if not (lo > -0.5 + 1e-6 and hi < n - 0.5 - 1e-6):  # also False for NaN
+            return False  # on or near an edge (or outside): the general path
     row, row_plus_x, col, col_plus_y = g.tables()
     flat = g.flat
+    n_axis = (g.n0, g.n1)
     size = min(_CHUNK, len(pts))
     t = [np.empty(size), np.empty(size)]
     c = [np.empty(size), np.empty(size)]
@@ -182,6 +184,8 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
     value = np.empty(size, dtype=np.float32)
     acc = np.empty(size)
     lower = np.empty(size)
+    edge = np.empty(size, dtype=bool)
+    edge_points = []
     for start in range(0, len(pts), size):
         block = pts[start : start + size]
         k = len(block)
@@ -190,6 +194,7 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
             c = [a[:k] for a in c]
             scratch, below, acc, lower = scratch[:k], below[:k], acc[:k], lower[:k]
             corner = [a[:k] for a in corner]
+            edge = edge[:k]
             offsets = [a[:k] for a in offsets]
             flat_index, value = flat_index[:k], value[:k]
         for axis, (first, _) in enumerate(bounds):
@@ -211,6 +216,13 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
                 np.subtract(uc, tc, out=scratch)
             np.copyto(corner[axis], uc, casting="unsafe")
             np.copyto(tc, scratch)
+            # The block leaves the map where the origin is 0 or n: (origin − 1) as unsigned ≥ n − 1.
+            np.subtract(corner[axis], 1, out=flat_index)
+            np.greater_equal(flat_index.view(np.uintp), n_axis[axis] - 1, out=below)
+            if axis:
+                edge |= below
+            else:
+                np.copyto(edge, below)
         np.take(row, corner[0], out=offsets[0])
         np.take(row_plus_x, corner[0], out=offsets[1])
         np.take(col, corner[1], out=offsets[2])
@@ -238,6 +250,14 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
         lower *= ry
         acc += lower
         out[start : start + k] = acc
+        if edge.any():
+            edge_points.append(start + np.flatnonzero(edge))
+    if edge_points:
+        # grid_map falls back to the nearest cell there; the exact general path decides.
+        where = np.concatenate(edge_points)
+        sel = pts[where]
+        idx, _ = _locate(g, sel)
+        out[where] = _linear(g, sel[:, 0], sel[:, 1], idx[:, 0], idx[:, 1])
     return True
 
 
