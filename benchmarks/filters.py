@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import struct
 import time
@@ -342,12 +343,18 @@ FILTERS: dict[str, tuple[str, dict]] = {
 
 
 def median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
+    return median_times(fn, repeats)[0]
+
+
+def median_times(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Median wall-clock and median CPU (process) time of ``repeats`` calls."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def grid_map_style_inpaint(m: GridMap) -> None:
@@ -384,32 +391,41 @@ def main() -> None:
     )
 
     print(
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (2 shared cores: wall "
+        "times swing with the load, CPU times much less)"
+    )
+    print(
         f"map {args.size}x{args.size} ({cells} cells, {m.resolution} m, wrapped buffer), "
         f"median of {args.repeats}; reference: per-cell Python loop on {args.sample} cells, "
-        "scaled"
+        "scaled; ratio = reference CPU / our CPU"
     )
     header = (
-        f"{'filter':30s} {'time [ms]':>10s} {'Mcells/s':>9s} {'reference [s]':>14s} {'ratio':>8s}"
+        f"{'filter':30s} {'wall [ms]':>10s} {'CPU [ms]':>9s} {'Mcells/s':>9s} "
+        f"{'reference [s]':>14s} {'ratio':>8s}"
     )
     print(header)
     print("-" * len(header))
     for label, (type_name, params) in FILTERS.items():
         f = load_filter_class(type_name)(name=label, params=params)
-        ours = median_time(lambda f=f: f.update(m), args.repeats)
+        wall, cpu = median_times(lambda f=f: f.update(m), args.repeats)
+        shown = label
         if label in refs:
             fn = refs[label]
-            start = time.perf_counter()
+            start = time.process_time()
             for i, j in sample:
                 fn(i, j)
-            reference = (time.perf_counter() - start) / len(sample) * cells
-            ref_text, ratio = f"{reference:14.2f}", f"{reference / ours:8.0f}x"
+            reference = (time.process_time() - start) / len(sample) * cells
+            ref_text, ratio = f"{reference:14.2f}", f"{reference / max(cpu, 1e-6):8.0f}x"
         elif label == "Inpaint":
-            reference = median_time(lambda: grid_map_style_inpaint(m), args.repeats)
-            ref_text, ratio = f"{reference:14.3f}", f"{reference / ours:8.2f}x"
-            label = "Inpaint (ref: grid_map 8-bit)"  # noqa: PLW2901
+            reference = median_times(lambda: grid_map_style_inpaint(m), args.repeats)[1]
+            ref_text, ratio = f"{reference:14.3f}", f"{reference / max(cpu, 1e-6):8.2f}x"
+            shown = "Inpaint (ref: grid_map 8-bit)"
         else:
             ref_text, ratio = f"{'-':>14s}", f"{'-':>8s}"
-        print(f"{label:30s} {ours * 1e3:10.2f} {cells / ours / 1e6:9.1f} {ref_text} {ratio}")
+        print(
+            f"{shown:30s} {wall * 1e3:10.2f} {cpu * 1e3:9.2f} {cells / wall / 1e6:9.1f} "
+            f"{ref_text} {ratio}"
+        )
 
     plain = make_map(args.size)
     for layer in ("n_x", "n_y", "n_z", "color", "color2"):
@@ -417,18 +433,19 @@ def main() -> None:
     for name in ("filters_demo.yaml", "filters_demo_ros2.yaml"):
         chain = FilterChain.from_yaml(REPO / "docs" / "examples" / name)
         chain.update(plain)  # warm-up
-        total = median_time(lambda chain=chain: chain.update(plain), args.repeats)
-        verdict = "meets" if total <= 0.5 else "misses"
+        wall, cpu = median_times(lambda chain=chain: chain.update(plain), args.repeats)
+        verdict = "meets" if wall <= 0.5 else "misses"
         print(
-            f"\ngrid_map_demos chain ({name}, {len(chain)} filters): {total * 1e3:.0f} ms "
-            f"median ({verdict} the 0.5 s target)"
+            f"\ngrid_map_demos chain ({name}, {len(chain)} filters): {wall * 1e3:.0f} ms median "
+            f"wall, {cpu * 1e3:.0f} ms CPU ({verdict} the 0.5 s target; load average "
+            f"{os.getloadavg()[0]:.2f})"
         )
         if name == "filters_demo.yaml":
             out = plain.copy()
             for f in chain:
-                t = median_time(lambda f=f, out=out: f.update(out), 3)
+                wall, cpu = median_times(lambda f=f, out=out: f.update(out), 3)
                 f.update(out, copy=False)
-                print(f"    {f.name:32s} {t * 1e3:8.1f} ms")
+                print(f"    {f.name:32s} {wall * 1e3:8.1f} ms wall {cpu * 1e3:8.1f} ms CPU")
 
 
 if __name__ == "__main__":
