@@ -51,6 +51,7 @@ __all__ = [
 ]
 
 _EPS = float(np.finfo(np.float64).eps)
+_CHUNK = 1 << 15  # positions per block in the vectorized conversions (fits the CPU caches)
 
 
 class Quadrant(enum.Enum):
@@ -657,40 +658,53 @@ def _indices_from_points(
     s0: int,
     s1: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    # Column by column: numpy broadcasting over a length-2 inner axis is several times slower.
+    # Column by column (broadcasting over a length-2 inner axis is several times slower), in
+    # cache-sized blocks with reused temporaries.
     count = len(points)
     out = np.empty((2, count), dtype=np.intp)
     inside = np.empty(count, dtype=bool)
-    work = np.empty(count, dtype=np.float64)
-    ok = np.empty(count, dtype=bool)
-    for axis, (length, centre, n, start) in enumerate(((lx, cx, n0, s0), (ly, cy, n1, s1))):
-        p = points[:, axis]
-        half = 0.5 * length
-        # inside: −((p − P) − L/2) ∈ [0, L)  ⇔  (p − P) − L/2 ∈ (−L, 0]
-        np.subtract(p, centre, out=work)
-        work -= half
-        np.less_equal(work, 0.0, out=ok if axis else inside)
-        if axis:
-            inside &= ok
-        np.greater(work, -length, out=ok)
-        inside &= ok
-        # index: trunc(−((p − L/2) − P)/r) == trunc(((p − L/2) − P)/(−r)) exactly.
-        np.subtract(p, half, out=work)
-        work -= centre
-        work /= -r
-        row = out[axis]
-        with np.errstate(invalid="ignore"):
-            np.copyto(row, work, casting="unsafe")  # truncates towards zero, as C++ does
+    chunk = min(count, _CHUNK)
+    work_buffer = np.empty(chunk, dtype=np.float64)
+    ok_buffer = np.empty(chunk, dtype=bool)
+    axes = ((lx, cx, n0, s0), (ly, cy, n1, s1))
+    tables = []
+    for _, _, n, start in axes:
+        # One gather does the wrap and the clamp of index == size (just inside the min edge).
+        table = None
         if start:
-            # One gather does the wrap and the clamp of index == size (just inside the min edge).
             table = np.arange(start, start + n, dtype=np.intp)
             table[n - start :] -= n
-            unwrapped = work.view(np.intp)  # reuse the scratch buffer
-            unwrapped[...] = row
-            np.take(table, unwrapped, mode="clip", out=row)
-        else:
-            # Truncation gives ≥ 0 inside the map; only index == size needs clamping.
-            np.minimum(row, n - 1, out=row)
+        tables.append(table)
+    for first in range(0, count, chunk):
+        last = min(first + chunk, count)
+        work, ok = work_buffer[: last - first], ok_buffer[: last - first]
+        ins = inside[first:last]
+        for axis, (length, centre, n, _) in enumerate(axes):
+            p = points[first:last, axis]
+            half = 0.5 * length
+            # inside: −((p − P) − L/2) ∈ [0, L)  ⇔  (p − P) − L/2 ∈ (−L, 0]
+            np.subtract(p, centre, out=work)
+            work -= half
+            np.less_equal(work, 0.0, out=ok if axis else ins)
+            if axis:
+                ins &= ok
+            np.greater(work, -length, out=ok)
+            ins &= ok
+            # index: trunc(−((p − L/2) − P)/r) == trunc(((p − L/2) − P)/(−r)) exactly.
+            np.subtract(p, half, out=work)
+            work -= centre
+            work /= -r
+            row = out[axis, first:last]
+            with np.errstate(invalid="ignore"):
+                np.copyto(row, work, casting="unsafe")  # truncates towards zero, as C++ does
+            table = tables[axis]
+            if table is not None:
+                unwrapped = work.view(np.intp)  # reuse the scratch buffer
+                unwrapped[...] = row
+                np.take(table, unwrapped, mode="clip", out=row)
+            else:
+                # Truncation gives ≥ 0 inside the map; only index == size needs clamping.
+                np.minimum(row, n - 1, out=row)
     if not inside.all():
         outside = ~inside
         out[0][outside] = -1
