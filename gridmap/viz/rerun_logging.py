@@ -190,9 +190,10 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
 
 
 def _geometry_values(grid_map: Any) -> rr.AnyValues:
+    # numpy arrays and lists: rerun converts Python scalars about 20× slower
     return rr.AnyValues(
-        frame_id=str(getattr(grid_map, "frame_id", "")),
-        resolution=float(grid_map.resolution),
+        frame_id=[str(getattr(grid_map, "frame_id", ""))],
+        resolution=np.array([float(grid_map.resolution)]),
         size=np.asarray(grid_map.size, dtype=np.int64),
         length=np.asarray(grid_map.length, dtype=np.float64),
         position=np.asarray(grid_map.position, dtype=np.float64),
@@ -257,7 +258,11 @@ def log_layer_image(
     values = unwrapped_layer(grid_map, layer)
     low, high = robust_range(values) if value_range is None else value_range
     rgba = layer_colors(values, layer, colormap, (low, high))
-    rec.log(entity_path, rr.Image(rgba), rr.AnyValues(value_min=low, value_max=high))
+    rec.log(
+        entity_path,
+        rr.Image(rgba),
+        rr.AnyValues(value_min=np.array([low]), value_max=np.array([high])),
+    )
 
 
 def log_point_cloud(
@@ -336,7 +341,7 @@ def log_transform(
     translation, rotation = _split_transform(transform_4x4)
     extra: list[Any] = []
     names = {"tf_parent_frame": parent_frame, "tf_child_frame": child_frame}
-    names = {key: value for key, value in names.items() if value is not None}
+    names = {key: [value] for key, value in names.items() if value is not None}
     if names:
         extra.append(rr.AnyValues(**names))
     rec.log(
