@@ -548,7 +548,8 @@ class PolygonIterator(_SubmapRegion):
             vertices.max(axis=0), vertices.min(axis=0)
         )
 
-    def _block(self) -> NDArray[np.bool_]:
+    def _toggles(self) -> NDArray[np.uint8]:
+        """(rows + 1, columns) of the bounding submap: 1 where the inside parity flips."""
         g = self._geometry
         ni, nj = (int(v) for v in self._size)
         px = g.row_x(int(self._start[0]), ni)  # decreasing with the row
@@ -567,10 +568,37 @@ class PolygonIterator(_SubmapRegion):
         first_row = ni - np.searchsorted(px[::-1], crossing, side="left")
         first_row[np.isnan(crossing)] = ni  # x < NaN is false: no cell counts that edge
         toggles = np.zeros((ni + 1, nj), dtype=np.uint8)
-        np.add.at(toggles, (first_row, col), 1)
-        toggles &= 1
-        parity = np.bitwise_xor.accumulate(toggles[:ni], axis=0)
-        return parity.view(np.bool_)
+        np.bitwise_xor.at(toggles, (first_row, col), 1)
+        return toggles
+
+    def _block(self) -> NDArray[np.bool_]:
+        toggles = self._toggles()
+        return np.bitwise_xor.accumulate(toggles[:-1], axis=0).view(np.bool_)
+
+    def mask(self) -> NDArray[np.bool_]:
+        """Bool array of shape ``size`` (buffer order), True on the polygon's cells.
+
+        The cumulative XOR is written straight into the (up to four) buffer pieces.
+        """
+        g = self._geometry
+        n0, n1 = (int(v) for v in g.size)
+        mask = np.zeros((n0, n1), dtype=bool)
+        if np.any(self._size <= 0):
+            return mask
+        toggles = self._toggles()
+        ni, nj = (int(v) for v in self._size)
+        b0, b1 = (int(v) for v in (self._start + g.start) % g.size)
+        out = mask.view(np.uint8)
+        for dst_cols, src_cols in _wrapped_slices(b1, nj, n1):
+            carry = None
+            for dst_rows, src_rows in _wrapped_slices(b0, ni, n0):
+                piece = toggles[src_rows, src_cols]
+                if carry is not None:  # continue the parity across the buffer seam
+                    piece[0] ^= carry
+                target = out[dst_rows, dst_cols]
+                np.bitwise_xor.accumulate(piece, axis=0, out=target)
+                carry = target[-1]
+        return mask
 
 
 # --------------------------------------------------------------------------------------------
