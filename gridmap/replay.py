@@ -409,6 +409,8 @@ class Replay:
         self.base_frame = ""
         self.map_frame = ""
         self.use_log_time = False
+        self.config_topics: list[str] = []
+        self.source_topics: set[str] = set()
         self._rrd_logged_static = False
         self._png_count = 0
 
@@ -436,6 +438,21 @@ class Replay:
             return [Path(log)]
         return [Path(p) for p in log]
 
+    def _config_path(self) -> Path | str | None:
+        if self.options.config is None and self.options.log is None and SAMPLE_CONFIG.is_file():
+            return SAMPLE_CONFIG
+        return self.options.config
+
+    def _config_topics(self) -> list[str]:
+        """Cloud topics the mapping config names (input_sources, point_cloud_topic)."""
+        path = self._config_path()
+        if path is None:
+            return []
+        from gridmap.mapping import MappingConfig
+
+        cfg = MappingConfig.from_yaml(path)
+        return [s.topic for s in cfg.input_sources if s.topic] or [cfg.point_cloud_topic]
+
     def _select_topics(self, reader: Any) -> tuple[list[str], str | None, str]:
         opts = self.options
         name = reader.name
@@ -456,10 +473,14 @@ class Replay:
             empty = f" (empty topics: {', '.join(available)})" if available else ""
             raise LogReadError(f"{name}: no sensor_msgs/PointCloud2 messages in the log{empty}")
         elif len(available := [t for t in available if reader.topics[t].count]) > 1:
-            raise ConfigError(
-                f"{name}: several PointCloud2 topics ({', '.join(available)}); "
-                "choose with --cloud-topic (repeatable)"
-            )
+            named = [t for t in available if t in self.config_topics]
+            if not named:
+                raise ConfigError(
+                    f"{name}: several PointCloud2 topics ({', '.join(available)}); "
+                    "choose with --cloud-topic (repeatable)"
+                )
+            clouds = named
+            self._pick(f"cloud topic(s): {', '.join(named)} (named in the mapping config)")
         else:
             clouds = available
             self._pick(f"cloud topic: {clouds[0]}")
@@ -808,6 +829,7 @@ class Replay:
                     base_to_map,
                     pose_covariance=covariance,
                     colors=cloud.colors,
+                    source=item.topic if item.topic in self.source_topics else None,
                 )
             except (GridMapError, ValueError) as error:
                 summary.skipped["mapper"] += 1
@@ -957,6 +979,7 @@ class Replay:
         paths = self._log_paths()
         with open_log(paths, opts.msg_paths) as reader:
             summary.log = reader.name
+            self.config_topics = self._config_topics()
             clouds, self.pose_topic, pose_type = self._select_topics(reader)
             self._read_static_tf(reader)
             self._discover_dynamic_tf(reader)
@@ -976,6 +999,7 @@ class Replay:
                 float(cfg.fused_map_publishing_rate) if opts.fuse_rate is None else opts.fuse_rate
             )
             self.mapper = ElevationMapper(cfg)
+            self.source_topics = {s.topic for s in cfg.input_sources if s.topic}
             if opts.filters is not None:
                 from gridmap.filters import FilterChain
 

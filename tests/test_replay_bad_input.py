@@ -209,3 +209,63 @@ def test_working_filter_chain_adds_its_layer(tmp_path):
 def test_negative_fuse_rate_is_refused(value):
     code, out = run("--fuse-rate", value)
     assert code == 2 and "--fuse-rate" in out
+
+
+def two_camera_log(tmp_path: Path) -> Path:
+    """The sample with every cloud also published on /camera2/points (same frame)."""
+    with Reader(SAMPLE) as reader, Writer(tmp_path / "two.bag") as writer:
+        out = {}
+        for c in reader.connections:
+            out[c.id] = writer.add_connection(
+                c.topic,
+                c.msgtype,
+                msgdef=c.msgdef.data,
+                md5sum=c.digest,
+                callerid=c.ext.callerid,
+                latching=c.ext.latching,
+            )
+            if "points" in c.topic:
+                out["second"] = writer.add_connection(
+                    "/camera2/points", c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest
+                )
+        for connection, stamp, raw in reader.messages():
+            writer.write(out[connection.id], stamp, raw)
+            if "points" in connection.topic:
+                writer.write(out["second"], stamp + 1, raw)
+    return tmp_path / "two.bag"
+
+
+def test_several_cloud_topics(tmp_path):
+    log = two_camera_log(tmp_path)
+    code, out = run(str(log))
+    assert code == 1
+    assert "several PointCloud2 topics" in out and "--cloud-topic" in out
+    code, out = run(
+        str(log),
+        "--config",
+        str(CONFIG),
+        "--cloud-topic",
+        "/camera/depth/points",
+        "--cloud-topic",
+        "/camera2/points",
+    )
+    assert code == 0, out
+    assert "frames: 82 used, 0 skipped of 82 clouds" in out
+    # A config with input_sources picks its topic, with that source's sensor processor.
+    config = tmp_path / "sources.yaml"
+    config.write_text(
+        CONFIG.read_text() + "input_sources:\n"
+        "  front:\n"
+        "    type: pointcloud\n"
+        "    topic: /camera2/points\n"
+        "    sensor_processor:\n"
+        "      type: structured_light\n"
+        "      normal_factor_a: 0.0012\n"
+        "      normal_factor_b: 0.0019\n"
+        "      normal_factor_c: 0.4\n"
+        "      lateral_factor: 0.001376915\n"
+    )
+    result = CliRunner().invoke(cli, ["replay", str(log), "--config", str(config)])
+    assert result.exit_code == 0, result.output
+    assert "cloud topic(s): /camera2/points (named in the mapping config)" in result.output
+    assert "frames: 41 used" in result.output
