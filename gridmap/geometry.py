@@ -663,7 +663,7 @@ def _indices_from_points(
     count = len(points)
     out = np.empty((2, count), dtype=np.intp)
     inside = np.empty(count, dtype=bool)
-    chunk = min(count, _CHUNK)
+    chunk = max(1, min(count, _CHUNK))
     work_buffer = np.empty(chunk, dtype=np.float64)
     ok_buffer = np.empty(chunk, dtype=bool)
     axes = ((lx, cx, n0, s0), (ly, cy, n1, s1))

@@ -755,3 +755,13 @@ def test_non_numeric_input_is_value_error_naming_the_argument():
         m.at("a", (1.5, 0))
     with pytest.raises(ValueError, match="layer"):
         m.add(3, 1.0)
+
+
+def test_empty_vectorized_inputs():
+    m = make_map()
+    idx, inside = m.get_indices(np.zeros((0, 2)))
+    assert idx.shape == (0, 2)
+    assert inside.shape == (0,)
+    assert m.get_positions(np.zeros((0, 2), dtype=int)).shape == (0, 2)
+    for method in ("nearest", "linear", "cubic"):
+        assert m.at_positions("a", np.zeros((0, 2)), method).shape == (0,)
