@@ -24,6 +24,7 @@ _DEMO_OPTIONS = {
     "iterators": "iterators",
     "cells_per_frame": "cells_per_frame",
     "methods": "methods",
+    "config": "config",
 }
 
 
@@ -74,6 +75,12 @@ def _demo_list() -> str:
     multiple=True,
     type=click.Choice(["move", "set_position"]),
     help="move: which method(s) to show (repeatable; default both).",
+)
+@click.option(
+    "--config",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="simple, tutorial, image, move: a grid_map_visualization YAML applied to each map.",
 )
 def demo(name: str | None, rrd: Path | None, overwrite: bool, **options: Any) -> None:
     """Run grid_map demo NAME and write a Rerun recording; with no NAME, list the demos."""

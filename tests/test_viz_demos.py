@@ -229,3 +229,60 @@ def test_demo_runs_as_a_python_module(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "40 x 67 cells" in done.stdout
     assert out.stat().st_size > 0
+
+
+SIMPLE_DEMO_YAML = """\
+grid_map_visualization:
+  ros__parameters:
+    grid_map_topic: /grid_map
+    grid_map_visualizations: [elevation_points, elevation_grid]
+    elevation_points:
+      type: point_cloud
+      params:
+        layer: elevation
+    elevation_grid:
+      type: occupancy_grid
+      params:
+        layer: elevation
+        data_min: 0.08
+        data_max: -0.16
+"""
+
+
+def test_demo_applies_grid_maps_own_visualization_config(tmp_path):
+    config = tmp_path / "simple_demo.yaml"
+    config.write_text(SIMPLE_DEMO_YAML)
+    path = tmp_path / "simple.rrd"
+    simple.run(path, duration=0.1, config=config)
+    contents = RecordingContents(path)
+    points = contents.array("world/map/elevation_points", "Points3D:positions")
+    assert len(points) == 40 * 67
+    np.testing.assert_allclose(
+        points[:, 2], formula(points[:, 0], points[:, 1], 0.1 - 1 / 30), atol=1e-6
+    )
+    assert "/world/map/elevation_grid" in contents.entities
+
+
+def test_demo_config_with_a_missing_layer_fails_before_writing(tmp_path):
+    config = tmp_path / "bad.yaml"
+    config.write_text(
+        SIMPLE_DEMO_YAML.replace(
+            "layer: elevation\n        data_min", "layer: height\n        data_min"
+        )
+    )
+    path = tmp_path / "simple.rrd"
+    with pytest.raises(ConfigError, match=r"bad\.yaml.*'height'.*elevation"):
+        simple.run(path, duration=0.1, config=config)
+    assert not path.exists()
+
+
+def test_tutorial_logs_surface_normals_as_arrows(tmp_path):
+    path = tmp_path / "t.rrd"
+    result = tutorial.run(path, steps=1)
+    contents = RecordingContents(path)
+    vectors = contents.array("world/map/surface_normals", "Arrows3D:vectors")
+    assert len(vectors) == 40 * 67
+    # unit normals scaled by grid_map's 0.06, pointing up
+    np.testing.assert_allclose(np.linalg.norm(vectors, axis=1), 0.06, rtol=1e-5)
+    assert (vectors[:, 2] > 0).all()
+    assert result.grid_map is not None

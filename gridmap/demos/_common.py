@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import inspect
 import logging
 import sys
 from collections.abc import Callable, Sequence
@@ -45,6 +46,30 @@ def check_output(path: str | Path | None, overwrite: bool) -> Path | None:
     return path
 
 
+def load_config(config: str | Path | None, layers: Sequence[str]) -> Any:
+    """The grid_map_visualization config at ``config`` (None: none), checked against the layers
+    the demo's map will have, so a wrong layer fails before anything is written."""
+    if config is None:
+        return None
+    from types import SimpleNamespace
+
+    from gridmap.errors import ConfigError
+    from gridmap.viz.visualizations import load_visualization_config
+
+    loaded = load_visualization_config(config)
+    try:
+        loaded.check(SimpleNamespace(layers=list(layers)))
+    except ConfigError as error:
+        raise ConfigError(f"{config}: {error}") from None
+    return loaded
+
+
+def visualize_config(rec: Any, config: Any, entity_path: str, grid_map: Any) -> None:
+    """Log the config's visualizations of ``grid_map`` below ``entity_path`` (None: nothing)."""
+    if rec is not None and config is not None:
+        config.visualize(rec, entity_path, grid_map)
+
+
 def main_for(
     run: Callable[..., DemoResult],
     description: str,
@@ -55,6 +80,10 @@ def main_for(
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--rrd", default=None, help="write the Rerun recording here")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --rrd")
+    if "config" in inspect.signature(run).parameters:
+        parser.add_argument(
+            "--config", default=None, help="grid_map_visualization YAML applied to each map"
+        )
     if add_arguments is not None:
         add_arguments(parser)
     options = vars(parser.parse_args(argv))

@@ -19,7 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from gridmap.demos._common import DemoResult, check_output, main_for
+from gridmap.demos._common import (
+    DemoResult,
+    check_output,
+    load_config,
+    main_for,
+    visualize_config,
+)
 from gridmap.errors import LogReadError
 
 #: grid_map's demo image, in the shared data folder next to the repository.
@@ -48,8 +54,14 @@ def run(
     min_height: float = MIN_HEIGHT,
     max_height: float = MAX_HEIGHT,
     overwrite: bool = False,
+    config: str | Path | None = None,
 ) -> DemoResult:
-    """Load ``image`` (default: grid_map's terrain.png) as a map; record it to ``rrd``."""
+    """Load ``image`` (default: grid_map's terrain.png) as a map; record it to ``rrd``.
+
+    ``config``: a grid_map_visualization YAML (e.g. grid_map's image_to_gridmap_demo.yaml)
+    whose visualizations are logged too, at ``world/map/<name>``.
+    """
+    visualizations = load_config(config, ["elevation", "color"])
     from gridmap.io.images import grid_map_from_image
 
     rrd = check_output(rrd, overwrite)
@@ -97,6 +109,7 @@ def run(
             value_range=(min_height, max_height) if color_layer == "elevation" else None,
             layer_ranges={"elevation": (min_height, max_height)},
         )
+        visualize_config(rec, visualizations, "world/map", grid_map)
         close_recording(rec)
     return result
 

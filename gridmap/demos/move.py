@@ -20,7 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from gridmap.demos._common import SIM_TIMELINE, DemoResult, check_output, main_for
+from gridmap.demos._common import (
+    SIM_TIMELINE,
+    DemoResult,
+    check_output,
+    load_config,
+    main_for,
+    visualize_config,
+)
 from gridmap.errors import ConfigError
 from gridmap.grid_map import GridMap
 
@@ -73,10 +80,17 @@ def run(
     rrd: str | Path | None = None,
     duration: float = 10.0,
     rate: float = 10.0,
+    *,
     methods: Sequence[str] = METHODS,
     overwrite: bool = False,
+    config: str | Path | None = None,
 ) -> DemoResult:
-    """Run each of ``methods`` for ``duration`` s at ``rate`` Hz from the initial map."""
+    """Run each of ``methods`` for ``duration`` s at ``rate`` Hz from the initial map.
+
+    ``config``: a grid_map_visualization YAML (e.g. grid_map's move_demo.yaml) whose
+    visualizations are logged too, at ``world/map/<name>``.
+    """
+    visualizations = load_config(config, ["layer"])
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ConfigError(f"unknown method(s) {', '.join(unknown)}; choose from move, set_position")
@@ -113,6 +127,7 @@ def run(
             path.append(position)
             if rec is not None:
                 _log_frame(rec, grid_map, position, np.asarray(path))
+                visualize_config(rec, visualizations, "world/map", grid_map)
         offset += n_frames / rate + 1.0 / rate
         result.figures[f"{method}_nan_cells"] = [float(np.isnan(grid_map["layer"]).sum())]
         result.report(

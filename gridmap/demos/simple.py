@@ -19,7 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from gridmap.demos._common import SIM_TIMELINE, DemoResult, check_output, main_for
+from gridmap.demos._common import (
+    SIM_TIMELINE,
+    DemoResult,
+    check_output,
+    load_config,
+    main_for,
+    visualize_config,
+)
 from gridmap.grid_map import GridMap
 
 LENGTH = (1.2, 2.0)
@@ -64,8 +71,14 @@ def run(
     duration: float = 3.0,
     rate: float = 30.0,
     overwrite: bool = False,
+    config: str | Path | None = None,
 ) -> DemoResult:
-    """Update the map at ``rate`` Hz for ``duration`` s of simulated time; record to ``rrd``."""
+    """Update the map at ``rate`` Hz for ``duration`` s of simulated time; record to ``rrd``.
+
+    ``config``: a grid_map_visualization YAML (e.g. grid_map's simple_demo.yaml) whose
+    visualizations are logged too, at ``world/map/<name>``.
+    """
+    visualizations = load_config(config, ["elevation"])
     rrd = check_output(rrd, overwrite)
     result = DemoResult("simple", rrd=rrd)
     grid_map = make_map()
@@ -90,6 +103,7 @@ def run(
 
             set_time(rec, grid_map.timestamp, SIM_TIMELINE, kind="duration")
             log_grid_map(rec, "world/map", grid_map, value_range=VALUE_RANGE)
+            visualize_config(rec, visualizations, "world/map", grid_map)
     if rec is not None:
         from gridmap.viz import close_recording
 

@@ -29,7 +29,14 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from gridmap.demos._common import SIM_TIMELINE, DemoResult, check_output, main_for
+from gridmap.demos._common import (
+    SIM_TIMELINE,
+    DemoResult,
+    check_output,
+    load_config,
+    main_for,
+    visualize_config,
+)
 from gridmap.demos.simple import VALUE_RANGE, elevation
 from gridmap.geometry import bound_position_to_range
 from gridmap.grid_map import GridMap
@@ -39,6 +46,26 @@ NOISE = 0.015
 N_OUTLIERS = 500
 SUBMAP_CORNER = (1.0, 0.4)
 SUBMAP_LENGTH = (1.2, 0.8)
+
+#: the layers a step leaves in the map
+LAYERS = (
+    "elevation",
+    "normal_x",
+    "normal_y",
+    "normal_z",
+    "noise",
+    "elevation_noisy",
+    "elevation_filtered",
+    "error",
+)
+#: grid_map's tutorial_demo.yaml ``surface_normals`` (vectors) parameters
+SURFACE_NORMALS = {
+    "layer_prefix": "normal_",
+    "position_layer": "elevation",
+    "scale": 0.06,
+    "line_width": 0.005,
+    "color": 15600153,
+}
 
 DESCRIPTION = """\
 ### grid_map tutorial_demo
@@ -162,15 +189,19 @@ def run(
     seed: int = 0,
     smoother: str = "tutorial",
     overwrite: bool = False,
+    config: str | Path | None = None,
 ) -> DemoResult:
     """Run ``steps`` tutorial steps at ``rate`` Hz simulated time; record to ``rrd``.
 
     ``smoother`` picks the filter: ``tutorial`` or ``mean_in_radius`` (see :func:`step`).
+    The surface normals are logged as arrows with grid_map's tutorial_demo.yaml parameters;
+    ``config`` (e.g. that file) adds its visualizations at ``world/map/<name>``.
     """
     if smoother not in FILTERS:
         from gridmap.errors import ConfigError
 
         raise ConfigError(f"unknown smoother {smoother!r}; choose {' or '.join(FILTERS)}")
+    visualizations = load_config(config, LAYERS)
     rrd = check_output(rrd, overwrite)
     result = DemoResult("tutorial", rrd=rrd)
     grid_map = make_map()
@@ -190,6 +221,9 @@ def run(
         log_text(rec, "description", DESCRIPTION)
         log_series_style(rec, "stats/rmse_noisy", (230, 80, 60), "RMSE noisy (m)")
         log_series_style(rec, "stats/rmse_filtered", (80, 200, 120), "RMSE filtered (m)")
+    from gridmap.viz.visualizations import make_visualization
+
+    normals = make_visualization("surface_normals", "vectors", SURFACE_NORMALS)
     for name in ("rmse_noisy", "rmse_filtered"):
         result.figures[name] = []
     for k in range(max(1, steps)):
@@ -215,6 +249,8 @@ def run(
                     "error": (0.0, 0.02),
                 },
             )
+            normals.visualize(rec, "world/map/surface_normals", grid_map)
+            visualize_config(rec, visualizations, "world/map", grid_map)
             log_scalars(rec, {k: figures[k] for k in ("rmse_noisy", "rmse_filtered")})
     if rec is not None:
         from gridmap.viz import close_recording
