@@ -437,3 +437,11 @@ def test_filter_without_apply_fails_at_run_time_with_its_name():
         r"timestamp 1500000000000000000 ns: NotImplementedError",
     ):
         Lazy("lazy").update(terrain())
+
+
+def test_update_in_place_on_request(tmp_path):
+    chain = FilterChain.from_yaml(write(tmp_path, ROS1))
+    m = terrain()
+    out = chain.update(m, copy=False)
+    assert out is m
+    assert m.layers == ["elevation", "smooth", "diff"]

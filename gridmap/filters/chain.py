@@ -106,14 +106,15 @@ class FilterChain:
             raise FilterError(f"{self.source}: {error}") from None
         return available
 
-    def update(self, grid_map: GridMap) -> GridMap:
-        """The map after every filter (a copy; ``grid_map`` is left unchanged).
+    def update(self, grid_map: GridMap, *, copy: bool = True) -> GridMap:
+        """The map after every filter: a copy, ``grid_map`` is left unchanged (with
+        ``copy=False`` the filters work on ``grid_map`` itself).
 
-        Raises FilterError naming the failing filter and the map timestamp; the caller can then
-        keep using the unfiltered ``grid_map``.
+        Raises FilterError naming the failing filter and the map timestamp; with the default
+        ``copy=True`` the caller can then keep using the unfiltered ``grid_map``.
         """
         self.check_layers(grid_map.layers)
-        out = grid_map.copy()
+        out = grid_map.copy() if copy else grid_map
         for f in self.filters:
             f.update(out, copy=False)
         return out
