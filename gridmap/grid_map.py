@@ -30,6 +30,20 @@ def _region(i: int, j: int, ni: int, nj: int) -> BufferRegion:
     return _g._make_region(i, j, ni, nj, Quadrant.UNDEFINED)
 
 
+def _roll_into(target: np.ndarray, source: np.ndarray, shift: tuple[int, int]) -> None:
+    """target = np.roll(source, shift, axis=(0, 1)) without the temporary (≤ 4 block copies)."""
+    (s0, s1), (n0, n1) = shift, source.shape
+    for src_rows, dst_rows in (
+        (slice(0, n0 - s0), slice(s0, n0)),
+        (slice(n0 - s0, n0), slice(0, s0)),
+    ):
+        for src_cols, dst_cols in (
+            (slice(0, n1 - s1), slice(s1, n1)),
+            (slice(n1 - s1, n1), slice(0, s1)),
+        ):
+            target[dst_rows, dst_cols] = source[src_rows, src_cols]
+
+
 def _round_half_away(value: float) -> int:
     """C's round(): halves go away from zero (Python's round() goes to even)."""
     return int(math.copysign(math.floor(abs(value) + 0.5), value))
@@ -484,7 +498,7 @@ class GridMap:
             raise ValueError(f"array has shape {arr.shape}, map size is {self._size}")
         if layer not in self._data:
             self.add(layer)
-        self._data[layer][...] = np.roll(arr, self._start, axis=(0, 1))
+        _roll_into(self._data[layer], arr, self._start)
 
     def unwrapped_to_buffer(self, indices: Any) -> np.ndarray:
         """Buffer indices of unwrapped indices (N, 2) (or a single pair)."""
