@@ -424,9 +424,13 @@ def local_planes(
             _weighted(w, footprint * k) for k in (di, dj, di * di, di * dj, dj * dj)
         ]
     heights = _height_moments(z, footprint)
-    rows, cols = np.nonzero(cells)
-    sw, s_i, s_j, s_ii, s_ij, s_jj = (m[rows, cols] for m in mask)
-    sz, sz_i, sz_j, szz = (h[rows, cols] for h in heights)
+    if cells.all():
+        pick = lambda m: m.reshape(-1)  # noqa: E731  (no gather: every cell is wanted)
+    else:
+        flat = np.flatnonzero(cells)
+        pick = lambda m: np.take(m.reshape(-1), flat)  # noqa: E731
+    sw, s_i, s_j, s_ii, s_ij, s_jj = (pick(m) for m in mask)
+    sz, sz_i, sz_j, szz = (pick(h) for h in heights)
     count = sw
     r = resolution
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -439,8 +443,8 @@ def local_planes(
         cyz = -r * (sz_j / n - mj * mz)
         czz = szz / n - mz * mz
     usable = count >= 3
-    eigenvalues = np.full((rows.size, 3), np.nan)
-    normal = np.full((rows.size, 3), np.nan)
+    eigenvalues = np.full((count.size, 3), np.nan)
+    normal = np.full((count.size, 3), np.nan)
     if usable.all():
         eigenvalues, normal = _smallest_eigenpairs((cxx, cxy, cxz, cyy, cyz, czz))
     elif usable.any():
