@@ -85,6 +85,7 @@ def view(
     from gridmap.io.reader import open_log
     from gridmap.viz import (
         close_recording,
+        layer_entity,
         log_layer_image,
         new_recording,
         replay_blueprint,
@@ -130,7 +131,7 @@ def view(
                 config.visualize(rec, entity, grid_map)
                 if images:
                     for layer in grid_map.layers:
-                        log_layer_image(rec, f"{entity}/layers/{layer}", grid_map, layer)
+                        log_layer_image(rec, layer_entity(entity, layer), grid_map, layer)
                 count += 1
         except ConfigError as error:
             if rec is not None:

@@ -17,6 +17,7 @@ _EXPORTS = {
     "log_grid_map": "rerun_logging",
     "log_height_field": "rerun_logging",
     "log_layer_image": "rerun_logging",
+    "layer_entity": "rerun_logging",
     "log_point_cloud": "rerun_logging",
     "log_pose": "rerun_logging",
     "log_trajectory": "rerun_logging",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import rerun as rr
 import rerun.blueprint as rrb
 
 _BACKGROUND = (26, 28, 33)
@@ -38,7 +39,11 @@ def map_3d_view(
 def layer_views(map_path: str, layers: Sequence[str]) -> list[rrb.Spatial2DView]:
     """One top-down 2-D view per layer image under ``{map_path}/layers``."""
     return [
-        rrb.Spatial2DView(origin=f"{map_path}/layers/{layer}", name=layer, background=_BACKGROUND)
+        rrb.Spatial2DView(
+            origin=f"{map_path}/layers/{rr.escape_entity_path_part(layer)}",
+            name=layer,
+            background=_BACKGROUND,
+        )
         for layer in layers
     ]
 

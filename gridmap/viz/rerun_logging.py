@@ -116,6 +116,11 @@ def layer_colors(
     return apply_colormap(values, colormap, value_range)
 
 
+def layer_entity(entity_path: str, layer: str) -> str:
+    """Entity of a layer's image: ``{entity_path}/layers/{layer}`` (layer name escaped)."""
+    return f"{entity_path}/layers/{rr.escape_entity_path_part(layer)}"
+
+
 def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
     rec: rr.RecordingStream,
     entity_path: str,
@@ -135,10 +140,10 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
 
     ``height_layer`` gives z; ``color_layer`` (default: the height layer) colours the vertices
     through ``colormap`` over ``value_range`` (default: the 1st–99th percentile of the layer's
-    finite values, so outliers do not flatten the colours) — or directly
-    when it is a packed colour layer such as ``color``. ``layers`` selects the layers logged as
-    images (default: all), ``layer_ranges`` fixes their colour-map ranges. Cells whose height is
-    NaN are left out of the mesh. Returns the number of mesh vertices logged.
+    finite values, so outliers do not flatten the colours) — or directly when it is a packed
+    colour layer such as ``color``. ``layers`` selects the layers logged as images at
+    ``{entity_path}/layers/{layer}`` (default: all), ``layer_ranges`` fixes their colour-map
+    ranges. Cells whose height is NaN are left out of the mesh. Returns the mesh's vertex count.
     A layer the map lacks raises :class:`~gridmap.errors.ConfigError` naming the map's layers.
     """
     check_layer(grid_map, height_layer, "height layer")
@@ -180,7 +185,7 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
         for layer in image_layers:
             log_layer_image(
                 rec,
-                f"{entity_path}/layers/{layer}",
+                layer_entity(entity_path, layer),
                 grid_map,
                 layer,
                 colormap,
