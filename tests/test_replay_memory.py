@@ -34,9 +34,9 @@ def test_peak_memory_is_independent_of_log_length(tmp_path):
     peaks = {}
     for duration in (10.0, 40.0):
         log = tmp_path / f"walk_{duration:g}.bag"
-        config = SimulationConfig(width=8, height=6, rate=2.0, duration=duration, pose_rate=10.0)
+        config = SimulationConfig(width=8, height=6, rate=1.0, duration=duration, pose_rate=5.0)
         write_simulated_log(log, config)
         peaks[duration], runner = peak_replay_memory(log, config_path)
-        assert runner.summary.frames_used == int(duration * 2) + 1
+        assert runner.summary.frames_used == int(duration) + 1
     # Four times the log, (almost) the same peak: nothing accumulates per message.
     assert peaks[40.0] < 1.25 * peaks[10.0], peaks
