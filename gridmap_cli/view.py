@@ -46,7 +46,7 @@ def _pick_topic(reader: object, topic: str | None, config_topic: str | None, log
     return topics[0]
 
 
-@click.command()
+@click.command(short_help="GridMap messages of LOG into a Rerun recording.")
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option(
     "--config",
