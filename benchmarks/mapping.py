@@ -17,11 +17,14 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import math  # noqa: E402
 import time  # noqa: E402
+import types  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.special import ndtr  # noqa: E402
 
 from gridmap.mapping import ElevationMapper, MappingConfig, sensor_preset  # noqa: E402
+from gridmap.mapping import mapper as mapper_module  # noqa: E402
 from gridmap.mapping.fusion import UNCERTAINTY_FACTOR  # noqa: E402
 
 WIDTH, HEIGHT, FOCAL = 640, 480, 525.0
@@ -46,12 +49,12 @@ def camera_frame(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return pts.reshape(HEIGHT, WIDTH, 3).astype(np.float32), sensor_to_base
 
 
-def median_time(fn, repeats: int) -> float:
+def median_time(fn, repeats: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return float(np.median(times))
 
 
@@ -75,21 +78,15 @@ def reference_add(mapper: ElevationMapper, points, sensor_to_base, base_to_map, 
     idx, inside = m.get_indices(world[:, :2])
     idx, world, var = idx[inside], world[inside], var[inside]
     cells = idx[:, 0] * int(m.size[1]) + idx[:, 1]
-    order = np.lexsort((world[:, 2], cells))
+    order = np.argsort(cells, kind="stable")
     cells, z, var = cells[order], world[order, 2], var[order]
-    uniq, start = np.unique(cells, return_index=True)
+    uniq, start, inverse = np.unique(cells, return_index=True, return_inverse=True)
     thr = cfg.mahalanobis_distance_threshold
-    vfloor = np.maximum(var, cfg.min_variance)
-    split = np.zeros(len(cells), dtype=bool)
-    split[start] = True
-    split[1:] |= np.diff(z) > thr * np.sqrt(vfloor[1:] + vfloor[:-1])
-    cluster = np.cumsum(split)
-    ends = np.append(start[1:], len(cells)) - 1
-    top = np.repeat(cluster[ends], np.diff(np.append(start, len(cells))))
-    keep = cluster == top
-    group = np.repeat(np.arange(len(uniq)), np.diff(np.append(start, len(cells))))
-    info = np.bincount(group[keep], 1.0 / var[keep], len(uniq))
-    zsum = np.bincount(group[keep], z[keep] / var[keep], len(uniq))
+    zmax = np.maximum.reduceat(z, start)
+    band = thr * np.sqrt(2.0 * np.maximum(var, cfg.min_variance))
+    keep = z >= zmax[inverse] - band
+    info = np.add.reduceat(np.where(keep, 1.0 / var, 0.0), start)
+    zsum = np.add.reduceat(np.where(keep, z / var, 0.0), start)
     mz, mv = zsum / info, 1.0 / info
     e = m.get("elevation").reshape(-1)
     v = m.get("variance").reshape(-1)
@@ -160,30 +157,44 @@ def main() -> None:
     mapper.add_point_cloud(frame, 0, sensor_to_base, base, cov)  # a prior: the fused path
     stamp = [1]
 
-    stage_times: dict[str, list[float]] = {}
-    totals = []
-    for _ in range(args.repeats):
-        stamp[0] += 50_000_000
-        t0 = time.perf_counter()
-        stats = mapper.add_point_cloud(frame, stamp[0], sensor_to_base, base, cov)
-        totals.append(time.perf_counter() - t0)
-        for key, value in stats.timings.items():
-            stage_times.setdefault(key, []).append(value)
+    def run_frames(clock) -> tuple[dict[str, float], float, Any]:
+        """Median stage and total times of add_point_cloud with ``clock``."""
+        saved = mapper_module.time
+        mapper_module.time = types.SimpleNamespace(perf_counter=clock)
+        try:
+            stages: dict[str, list[float]] = {}
+            totals = []
+            for _ in range(args.repeats):
+                stamp[0] += 50_000_000
+                t0 = clock()
+                stats = mapper.add_point_cloud(frame, stamp[0], sensor_to_base, base, cov)
+                totals.append(clock() - t0)
+                for key, value in stats.timings.items():
+                    stages.setdefault(key, []).append(value)
+        finally:
+            mapper_module.time = saved
+        return (
+            {k: 1e3 * float(np.median(v)) for k, v in stages.items()},
+            1e3 * float(np.median(totals)),
+            stats,
+        )
+
+    wall, wall_total, stats = run_frames(time.perf_counter)
+    cpu, cpu_total, _ = run_frames(time.thread_time)
     print(
         f"frame: {WIDTH}x{HEIGHT} = {stats.points_in} points, {stats.points_used} used, "
         f"{stats.cells_updated} cells; map {cfg.length_in_x} x {cfg.length_in_y} m at "
         f"{cfg.resolution} m ({int(mapper.raw_map.size[0])} x {int(mapper.raw_map.size[1])} cells)"
+        f"; {args.repeats} repeats, machine load {os.getloadavg()[0]:.2f}"
     )
     print(
-        f"{'operation':34s} {'median ms':>10s} {'Mpoints/s':>10s} "
-        f"{'reference ms':>13s} {'ratio':>7s}"
+        f"{'operation':36s} {'wall ms':>8s} {'cpu ms':>8s} {'Mpoints/s':>10s} "
+        f"{'ref cpu ms':>11s} {'ratio':>7s}"
     )
     n = stats.points_in
     for key in ("filtering", "transform", "variance", "update", "clean", "motion"):
-        if key in stage_times:
-            ms = 1e3 * float(np.median(stage_times[key]))
-            print(f"  {key:32s} {ms:10.2f} {n / ms / 1e3:10.1f}")
-    total = 1e3 * float(np.median(totals))
+        if key in wall:
+            print(f"  {key:34s} {wall[key]:8.2f} {cpu[key]:8.2f} {n / cpu[key] / 1e3:10.1f}")
 
     ref_mapper = ElevationMapper(cfg)
     ref_mapper.add_point_cloud(frame, 0, sensor_to_base, base, cov)
@@ -193,13 +204,17 @@ def main() -> None:
         ref_stamp[0] += 50_000_000
         reference_add(ref_mapper, frame, sensor_to_base, base, ref_stamp[0] * 1e-9)
 
-    ref_ms = 1e3 * median_time(ref_call, max(3, args.repeats // 3))
+    ref_ms = 1e3 * median_time(ref_call, max(3, args.repeats // 3), time.thread_time)
     print(
-        f"  {'add_point_cloud (all stages)':32s} {total:10.2f} {n / total / 1e3:10.1f} "
-        f"{ref_ms:13.2f} {ref_ms / total:7.2f}x"
+        f"  {'add_point_cloud (all stages)':34s} {wall_total:8.2f} {cpu_total:8.2f} "
+        f"{n / cpu_total / 1e3:10.1f} {ref_ms:11.2f} {ref_ms / cpu_total:7.2f}x"
     )
-    meas = sum(1e3 * float(np.median(stage_times[k])) for k in ("update", "clean"))
-    print(f"  {'measurement update (update+clean)':32s} {meas:10.2f}   (target <= 8 ms)")
+    meas_wall = wall["update"] + wall["clean"]
+    meas_cpu = cpu["update"] + cpu["clean"]
+    print(
+        f"  {'measurement update (update+clean)':34s} {meas_wall:8.2f} {meas_cpu:8.2f}"
+        "   (target <= 8 ms)"
+    )
     # cross-check: same rule, same numbers (one more frame into both)
     stamp[0] += 50_000_000
     mapper.add_point_cloud(frame, stamp[0], sensor_to_base, base, cov)
@@ -216,20 +231,23 @@ def main() -> None:
     for name in ("horizontal_variance_x", "horizontal_variance_y"):
         m.get(name)[:] = cfg.min_horizontal_variance_value
     m.get("horizontal_variance_xy")[:] = 0.0
-    fuse_ms = 1e3 * median_time(full.fuse, max(3, args.repeats // 2))
-    t0 = time.perf_counter()
+    repeats = max(3, args.repeats // 2)
+    fuse_wall = 1e3 * median_time(full.fuse, repeats, time.perf_counter)
+    fuse_cpu = 1e3 * median_time(full.fuse, repeats, time.thread_time)
+    t0 = time.thread_time()
     ref = reference_fuse(m)
-    ref_fuse_ms = 1e3 * (time.perf_counter() - t0)
+    ref_fuse_ms = 1e3 * (time.thread_time() - t0)
     cells = int(np.prod(m.size))
     print(
-        f"  {'fuse full map (' + str(cells) + ' cells)':32s} {fuse_ms:10.2f} "
-        f"{cells / fuse_ms / 1e3:10.2f} {ref_fuse_ms:13.1f} {ref_fuse_ms / fuse_ms:7.1f}x"
-        "   (target <= 30 ms; throughput in Mcells/s)"
+        f"  {'fuse full map (' + str(cells) + ' cells)':34s} {fuse_wall:8.2f} {fuse_cpu:8.2f} "
+        f"{cells / fuse_cpu / 1e3:10.2f} {ref_fuse_ms:11.1f} {ref_fuse_ms / fuse_cpu:7.1f}x"
+        "   (target <= 30 ms; Mcells/s)"
     )
     diff = np.nanmax(np.abs(full.fuse().get_unwrapped("elevation") - ref))
     print(f"  cross-check: max |fused − per-cell reference| = {diff:.2e} m")
-    fuse_frame_ms = 1e3 * median_time(mapper.fuse, max(3, args.repeats // 2))
-    print(f"  {'fuse map after the frames':32s} {fuse_frame_ms:10.2f}")
+    frame_wall = 1e3 * median_time(mapper.fuse, repeats, time.perf_counter)
+    frame_cpu = 1e3 * median_time(mapper.fuse, repeats, time.thread_time)
+    print(f"  {'fuse map after the frames':34s} {frame_wall:8.2f} {frame_cpu:8.2f}")
 
 
 if __name__ == "__main__":

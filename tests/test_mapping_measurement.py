@@ -13,7 +13,6 @@ from gridmap.mapping.measurement_update import (
     UpdateParams,
     clean,
     measurement_update,
-    sort_by_cell_and_height,
 )
 
 SIGMA2 = 1e-4  # σ = 1 cm
@@ -111,6 +110,16 @@ def test_only_the_highest_surface_of_a_cloud_is_used():
     assert counts.points_used == 2
 
 
+def test_a_wall_column_takes_its_top_band():
+    layers = _layers(1)
+    z = np.arange(0.0, 0.3001, 0.005)  # dense points up a vertical face, 0 … 0.30 m
+    counts = _update(layers, [0] * len(z), z, [SIGMA2] * len(z))
+    # kept: z ≥ 0.30 − 2.5·√(2·1e-4) = 0.2646 → 0.265 … 0.300, eight points
+    assert counts.points_used == 8
+    assert layers["elevation"][0] == pytest.approx(0.2825, abs=1e-6)
+    assert layers["variance"][0] == pytest.approx(SIGMA2 / 8, rel=1e-5)
+
+
 def test_colour_of_the_highest_point_and_lowest_scan_point():
     layers = _layers(1)
     colors = np.array([1.0, 2.0, 3.0], dtype=np.float32)
@@ -133,16 +142,6 @@ def test_clean_clamps_and_invalidates():
     assert np.isnan(layers["variance"][3])
     assert layers["horizontal_variance_x"][0] == pytest.approx(2.5e-5)
     assert math.isinf(layers["horizontal_variance_y"][2])
-
-
-def test_sort_matches_lexsort():
-    rng = np.random.default_rng(5)
-    cells = rng.integers(0, 500, 20_000)
-    z = rng.normal(size=20_000).astype(np.float32)
-    order = sort_by_cell_and_height(cells, z, 500)
-    ref = np.lexsort((z, cells))
-    assert np.array_equal(cells[order], cells[ref])
-    assert np.array_equal(z[order], z[ref])
 
 
 # --------------------------------------------------------------------------------------------
@@ -207,14 +206,18 @@ def _run(clouds, n_cells, p, *, order_seed=None, sequential=False):
 
 
 def test_vectorized_update_does_not_depend_on_point_order():
+    """Shuffling the points changes nothing but the floating-point summation order."""
     rng = np.random.default_rng(7)
     truth, clouds = _synthetic_frames(rng)
     p = UpdateParams()
     ref = _run(clouds, truth.size, p)
     for seed in (1, 2, 3):
         other = _run(clouds, truth.size, p, order_seed=seed)
-        for name in ("elevation", "variance", "time", "lowest_scan_point"):
-            assert np.array_equal(ref[name], other[name], equal_nan=True), name
+        for name in ("elevation", "variance", "time", "lowest_scan_point", "color"):
+            a, b = ref[name], other[name]
+            assert np.array_equal(np.isnan(a), np.isnan(b)), name
+            ok = ~np.isnan(a)
+            np.testing.assert_array_max_ulp(a[ok], b[ok], maxulp=2)
 
 
 def test_difference_to_the_sequential_order_is_quantified(capsys):
@@ -262,30 +265,3 @@ def test_nan_cannot_spread():
     _update(layers, [2], [0.3], [0.0])
     assert layers["elevation"][2] == pytest.approx(0.3)
     assert np.array_equal(layers["elevation"][:2], before["elevation"][:2])
-
-
-def test_fast_path_equals_the_sorting_path():
-    """The bincount path (no sort where no split is possible) gives the sorted rule's result."""
-    rng = np.random.default_rng(21)
-    n = 30_000
-    cells = rng.integers(0, 2_000, n)
-    z = rng.normal(0, 0.003, n) + 0.001 * (cells % 7)
-    z[rng.random(n) < 0.05] += 0.2  # second surfaces in many cells
-    var = rng.uniform(2e-6, 4e-5, n)
-    colors = rng.integers(0, 2**24, n).astype(np.uint32).view(np.float32)
-    a, b = _layers(2_000), _layers(2_000)
-    for t in (0.0, 0.5, 3.0):
-        for layers, always in ((a, False), (b, True)):
-            measurement_update(
-                layers,
-                cells,
-                z.astype(np.float32),
-                var.astype(np.float32),
-                colors,
-                sensor_position=np.zeros(3),
-                time_now=t,
-                params=UpdateParams(),
-                always_sort=always,
-            )
-    for name in RAW_LAYERS:
-        assert np.allclose(a[name], b[name], rtol=1e-6, atol=1e-9, equal_nan=True), name

@@ -225,8 +225,12 @@ def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> 
     j = cj[sel]
     result.elevation[i, j] = mean
     row = weight[:, 0] if weight.shape[1] == 1 else None
-    result.lower_bound[i, j] = _packed_quantile(padded["low"][flat], w, valid, 0.01, row)
-    result.upper_bound[i, j] = _packed_quantile(padded["up"][flat], w, valid, 0.99, row)
+    result.lower_bound[i, j] = _tail_quantile(
+        padded["low"][flat], w, valid, total, 0.01, shared_weight=row
+    )
+    result.upper_bound[i, j] = _tail_quantile(
+        padded["up"][flat], w, valid, total, 0.99, shared_weight=row
+    )
     if result.variance is not None:
         var = np.where(valid, padded["var"][flat], 0.0)
         second = (w * (var + means**2)).sum(axis=0) / total
@@ -234,6 +238,53 @@ def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> 
 
 
 _VALUE_BITS = 42
+
+
+def _tail_quantile(
+    values: np.ndarray,
+    w: np.ndarray,
+    valid: np.ndarray,
+    total: np.ndarray,
+    prob: float,
+    *,
+    shared_weight: np.ndarray | None = None,
+) -> np.ndarray:
+    """Weighted-ECDF quantile of (S, M) columns for a probability in a tail (1 %, 99 %).
+
+    There the quantile only involves the two smallest (or largest) distinct values and the
+    weights of their ties: for the lower tail it lies between the smallest and the second
+    smallest value when the second's weight is at least ``prob`` of the weight above the
+    smallest; likewise for the upper tail. Columns where that does not hold are sorted.
+    """
+    lower = prob < 0.5
+    inf = np.inf
+    v_lo = np.where(valid, values, inf)
+    m1 = v_lo.min(axis=0)
+    w_min = (w * (v_lo == m1)).sum(axis=0)  # weight of the smallest value (probability 0)
+    denom = total - w_min
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if lower:
+            m2 = np.where(v_lo > m1, v_lo, inf).min(axis=0)
+            w2 = (w * (v_lo == m2)).sum(axis=0)
+            p2 = w2 / denom
+            out = m1 + prob * (m2 - m1) / p2
+            single = ~np.isfinite(m2)
+            ok = single | (p2 >= prob)
+            out = np.where(single, m1, out)
+        else:
+            v_hi = np.where(valid, values, -inf)
+            top1 = v_hi.max(axis=0)
+            w_top = (w * (v_hi == top1)).sum(axis=0)
+            top2 = np.where(v_hi < top1, v_hi, -inf).max(axis=0)
+            p_second = 1.0 - w_top / denom  # cumulative probability of the second largest
+            out = top2 + (prob - p_second) * (top1 - top2) / (1.0 - p_second)
+            single = ~np.isfinite(top2)
+            ok = single | (p_second < prob)
+            out = np.where(single, top1, out)
+    if not ok.all():
+        bad = np.flatnonzero(~ok)
+        out[bad] = _packed_quantile(values[:, bad], w[:, bad], valid[:, bad], prob, shared_weight)
+    return out
 
 
 def _packed_quantile(

@@ -382,18 +382,19 @@ class ElevationMapper:
         # transform to the map frame
         t0 = time.perf_counter()
         sensor_to_map = base_to_map @ sensor_to_base
-        pts_map = _transform_points(pts, sensor_to_map)
+        pts_map = _transform_points(pts, sensor_to_map)  # (3, N): x, y, z rows
         timings["transform"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         limits = point_filter.height_limit_mask(
-            pts_map[:, 2],
+            pts_map[2],
             float(base_to_map[2, 3]),
             sensor_cfg.ignore_points_below,
             sensor_cfg.ignore_points_above,
         )
         if not limits.all():
-            pts, pts_map, col, rows, cols = _select(limits, pts, pts_map, col, rows, cols)
+            pts, col, rows, cols = _select(limits, pts, col, rows, cols)
+            pts_map = pts_map[:, limits]
         stats.points_after_height = len(pts)
         timings["filtering"] += time.perf_counter() - t0
 
@@ -402,7 +403,7 @@ class ElevationMapper:
         rot_cov = None if cov is None else cov[3:, 3:]
         levers = None
         if rot_cov is not None and np.any(rot_cov[:2, :2]):
-            levers = pts_map.astype(np.float64) - base_to_map[:3, 3]
+            levers = pts_map.T.astype(np.float64) - base_to_map[:3, 3]
         variances = point_variances(
             sensor_cfg,
             pts,
@@ -417,12 +418,13 @@ class ElevationMapper:
         timings["variance"] = time.perf_counter() - t0
         if not good.all():
             stats.warnings.append(f"{int((~good).sum())} points with invalid variance dropped")
-            pts_map, variances, col = _select(good, pts_map, variances, col)
-        stats.points_valid_variance = len(pts_map)
+            variances, col = _select(good, variances, col)
+            pts_map = pts_map[:, good]
+        stats.points_valid_variance = int(pts_map.shape[1])
 
         # measurement update
         t0 = time.perf_counter()
-        cells, inside = self._cell_indices(pts_map[:, 0], pts_map[:, 1])
+        cells, inside = self._cell_indices(pts_map[0], pts_map[1])
         stats.points_in_map = int(np.count_nonzero(inside))
         if stats.points_in_map == 0:
             stats.skipped = "no valid points inside the map"
@@ -430,7 +432,7 @@ class ElevationMapper:
             timings["update"] = time.perf_counter() - t0
             self._finish(stamp, stats, tick)
             return stats
-        heights = pts_map[:, 2]
+        heights = pts_map[2]
         if stats.points_in_map < len(cells):
             take = np.flatnonzero(inside)
             cells, heights, variances = cells[take], heights[take], variances[take]
@@ -590,16 +592,16 @@ class ElevationMapper:
 
 
 def _transform_points(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
-    """R·p + t for (N, 3) float32 points, column by column.
+    """R·p + t for (N, 3) float32 points, returned as (3, N) rows x, y, z.
 
     Avoids BLAS for the 3×3 product: multi-threaded BLAS on a (N, 3) × (3, 3) product is slower
-    than plain ufuncs when the cores are busy.
+    than plain ufuncs when the cores are busy; contiguous rows keep the later steps fast.
     """
-    out = np.empty((len(points), 3), dtype=np.float32)
-    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    out = np.empty((3, len(points)), dtype=np.float32)
+    x, y, z = (np.ascontiguousarray(points[:, k]) for k in range(3))
     tmp = np.empty(len(points), dtype=np.float32)
     for k in range(3):
-        col = out[:, k]
+        col = out[k]
         r = transform[k]
         np.multiply(x, np.float32(r[0]), out=tmp)
         tmp += np.float32(r[3])

@@ -2,13 +2,14 @@
 
 Rule for several points of one cloud in one cell (independent of the order of the points):
 
-1. **Highest surface of the cloud.** The cell's points are sorted by height and split wherever
-   two consecutive heights differ by more than ``mahalanobis_distance_threshold · √(σ_a² + σ_b²)``.
-   Only the highest group is used; lower groups are ignored (elevation_mapping ignores lower
-   points of the same scan once a cell was updated in it, and lets higher ones replace it).
-2. **One Kalman-equivalent measurement.** The points of that group are fused by inverse-variance
-   weighting, ``1/σ̄² = Σ 1/σ_k²``, ``z̄ = σ̄² Σ z_k/σ_k²``: exactly the result of fusing them one
-   after the other with the 1-D Kalman step, in any order.
+1. **Highest surface of the cloud.** Only the points whose height lies within
+   ``mahalanobis_distance_threshold · √(2·σ_k²)`` (σ_k² floored at ``min_variance``) of the cell's
+   highest point are used; lower points are ignored. (elevation_mapping ignores lower points of
+   the same scan once a cell was updated in it, and lets higher ones replace it, so a cell that
+   holds a step or a wall takes its top.)
+2. **One Kalman-equivalent measurement.** Those points are fused by inverse-variance weighting,
+   ``1/σ̄² = Σ 1/σ_k²``, ``z̄ = σ̄² Σ z_k/σ_k²``: exactly the result of fusing them one after the
+   other with the 1-D Kalman step, in any order.
 3. **Gate against the prior** (the cell before this cloud), once per cell, with
    elevation_mapping's rules: an empty cell takes (z̄, σ̄²); Mahalanobis distance
    ``|z̄ − h|/σ ≤ threshold`` → Kalman update; otherwise, if the cell was updated within
@@ -54,36 +55,6 @@ class UpdateCounts:
     cells_noise: int = 0
 
 
-def sort_by_cell_and_height(cells: np.ndarray, z: np.ndarray, n_cells: int) -> np.ndarray:
-    """Permutation ordering points by (cell, height); ties in height keep the input order.
-
-    Packs cell, quantized height and point index in one uint64 so that numpy's (SIMD) sort of
-    plain integers does the work; falls back to lexsort when the bits do not fit.
-    """
-    n = len(cells)
-    bits_c = max(1, int(n_cells - 1).bit_length())
-    bits_n = max(1, int(n - 1).bit_length())
-    bits_z = 64 - bits_c - bits_n
-    if bits_z < 20:
-        return np.lexsort((z, cells))
-    z32 = np.asarray(z, dtype=np.float32)
-    zmin = float(z32.min())
-    span = float(z32.max()) - zmin
-    top = 2 ** min(bits_z, 24) - 1  # float32 resolves about 24 bits
-    if span > 0:
-        zq = z32 - np.float32(zmin)
-        zq *= np.float32(top / span)
-        np.minimum(zq, np.float32(top), out=zq)
-        zq = zq.astype(np.uint64)
-    else:
-        zq = np.zeros(n, dtype=np.uint64)
-    key = cells.astype(np.uint64) << np.uint64(bits_z + bits_n)
-    key |= zq << np.uint64(bits_n)
-    key |= np.arange(n, dtype=np.uint64)
-    key.sort()
-    return (key & np.uint64(2**bits_n - 1)).astype(np.intp)
-
-
 @dataclass
 class CellMeasurements:
     """One consolidated measurement per touched cell."""
@@ -95,128 +66,54 @@ class CellMeasurements:
     used: np.ndarray  # points used per cell
 
 
-def cell_measurements_sorted(
-    cells: np.ndarray, z: np.ndarray, variances: np.ndarray, n_cells: int, params: UpdateParams
-) -> CellMeasurements:
-    """The per-cell rule by sorting points on (cell, height) and splitting at large gaps."""
-    thr = float(params.mahalanobis_distance_threshold)
-    order = sort_by_cell_and_height(cells, z, n_cells)
-    cs = cells[order]
-    zs = np.asarray(z)[order]
-    vs = np.asarray(variances)[order]
-    n = len(cs)
-    new_cell = np.empty(n, dtype=bool)
-    new_cell[0] = True
-    np.not_equal(cs[1:], cs[:-1], out=new_cell[1:])
-    gap = zs[1:] - zs[:-1]
-    # gap > thr·√(σa² + σb²) without the square root (gap ≥ 0 up to quantization)
-    np.multiply(gap, np.abs(gap), out=gap)
-    # point variances are floored at min_variance for the split (a cell never gets more certain)
-    vfloor = np.maximum(vs, np.float32(params.min_variance))
-    limit = vfloor[1:] + vfloor[:-1]
-    limit *= np.float32(thr * thr)
-    extra = gap > limit
-    extra &= ~new_cell[1:]
-    starts = np.flatnonzero(new_cell)
-    n_groups = len(starts)
-    last_idx = np.empty(n_groups, dtype=np.intp)
-    last_idx[:-1] = starts[1:] - 1
-    last_idx[-1] = n - 1
-    if extra.any():  # some cell holds several surfaces: keep its highest cluster
-        split = new_cell.copy()
-        split[1:] |= extra
-        cluster_starts = np.flatnonzero(split)
-        top_start = cluster_starts[np.searchsorted(cluster_starts, last_idx, side="right") - 1]
-        mark = np.zeros(n + 1, dtype=np.int32)
-        mark[top_start] += 1
-        mark[last_idx + 1] -= 1
-        keep = np.cumsum(mark[:n]) > 0
-        zk, vk = zs[keep], vs[keep]
-        used = last_idx - top_start + 1
-        starts_k = np.zeros(n_groups, dtype=np.intp)
-        np.cumsum(used[:-1], out=starts_k[1:])
-    else:  # one cluster per cell (the common case)
-        zk, vk = zs, vs
-        used = last_idx - starts + 1
-        starts_k = starts
-    zero = vk <= 0.0
-    any_zero = bool(zero.any())
-    v64 = vk.astype(np.float64)
-    if any_zero:
-        v64[zero] = np.inf  # weight 0 here; exact points are handled below
-    inv = 1.0 / v64
-    info = np.add.reduceat(inv, starts_k)
-    inv *= zk
-    zsum = np.add.reduceat(inv, starts_k)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        meas_var = 1.0 / info
-        meas_z = zsum / info
-    if any_zero:  # exact points dominate: their mean, variance 0
-        nz = np.add.reduceat(zero.astype(np.float64), starts_k)
-        zz = np.add.reduceat(np.where(zero, zk, 0.0), starts_k)
-        has = nz > 0
-        meas_z[has] = zz[has] / nz[has]
-        meas_var[has] = 0.0
-    top = np.sqrt(np.maximum(vk, 0.0, dtype=np.float32))
-    top *= 3.0
-    top += zk
-    lowest = np.minimum.reduceat(top, starts_k).astype(np.float64)
-    return CellMeasurements(cs[last_idx], meas_z, meas_var, lowest, used)
-
-
 def cell_measurements(
     cells: np.ndarray, z: np.ndarray, variances: np.ndarray, n_cells: int, params: UpdateParams
 ) -> CellMeasurements:
-    """The same rule without sorting where it cannot matter.
+    """One measurement per touched cell from the points of its highest surface.
 
-    A cell can only split when its height range exceeds thr·√(2·min σ²) (every gap is at most
-    the range, every split threshold at least that); such cells are rare and go through
-    :func:`cell_measurements_sorted`, all others are reduced with bincount.
+    Points whose height lies within ``thr·√(2·max(σ_k², min_variance))`` of the cell's highest
+    point are fused by inverse-variance weighting (points with σ² = 0 are exact: their mean,
+    variance 0); lower points are ignored. Reductions are bincount / ufunc.at, no sorting.
     """
-    v = np.asarray(variances)
-    if not (v > 0).all():
-        return cell_measurements_sorted(cells, z, variances, n_cells, params)
     thr = float(params.mahalanobis_distance_threshold)
     zf = np.asarray(z, dtype=np.float32)
-    count = np.bincount(cells, minlength=n_cells)
-    inv = 1.0 / v.astype(np.float64)
+    v = np.asarray(variances, dtype=np.float32)
+    zmax = np.full(n_cells, -np.inf, dtype=np.float32)
+    np.maximum.at(zmax, cells, zf)
+    band = np.maximum(v, np.float32(params.min_variance))
+    band *= np.float32(2.0 * thr * thr)
+    np.sqrt(band, out=band)
+    drop = zmax[cells] - zf
+    keep = drop <= band
+    count = np.bincount(cells, keep, minlength=n_cells)
+    touched = np.flatnonzero(count)
+    exact = v <= 0.0
+    v64 = v.astype(np.float64)
+    if exact.any():
+        v64[exact] = np.inf
+    inv = np.where(keep, 1.0 / v64, 0.0)
     info = np.bincount(cells, inv, minlength=n_cells)
     inv *= zf
     zsum = np.bincount(cells, inv, minlength=n_cells)
-    zmax = np.full(n_cells, -np.inf, dtype=np.float32)
-    np.maximum.at(zmax, cells, zf)
-    zmin = np.full(n_cells, np.inf, dtype=np.float32)
-    np.minimum.at(zmin, cells, zf)
-    vmin = np.full(n_cells, np.inf, dtype=np.float32)
-    np.minimum.at(vmin, cells, v)
-    top = np.sqrt(v, dtype=np.float32)
+    top = np.sqrt(np.maximum(v, 0.0, dtype=np.float32))
     top *= 3.0
     top += zf
+    top[~keep] = np.inf
     lowest = np.full(n_cells, np.inf, dtype=np.float32)
     np.minimum.at(lowest, cells, top)
-    touched = np.flatnonzero(count)
-    spread = (zmax[touched] - zmin[touched]).astype(np.float64) ** 2
-    floor = np.maximum(vmin[touched].astype(np.float64), params.min_variance)
-    risky = spread > 0.999 * thr * thr * 2.0 * floor
     with np.errstate(divide="ignore", invalid="ignore"):
-        out = CellMeasurements(
-            touched,
-            zsum[touched] / info[touched],
-            1.0 / info[touched],
-            lowest[touched].astype(np.float64),
-            count[touched],
-        )
-    if risky.any():
-        dense = np.zeros(n_cells, dtype=bool)
-        dense[touched[risky]] = True
-        sub = dense[cells]
-        exact = cell_measurements_sorted(cells[sub], zf[sub], v[sub], n_cells, params)
-        pos = np.flatnonzero(risky)  # exact.cells == touched[risky] (both ascending)
-        out.z[pos] = exact.z
-        out.variance[pos] = exact.variance
-        out.lowest[pos] = exact.lowest
-        out.used[pos] = exact.used
-    return out
+        meas_z = zsum[touched] / info[touched]
+        meas_var = 1.0 / info[touched]
+    if exact.any():
+        sel = exact & keep
+        n_exact = np.bincount(cells[sel], minlength=n_cells)[touched]
+        z_exact = np.bincount(cells[sel], zf[sel], minlength=n_cells)[touched]
+        has = n_exact > 0
+        meas_z[has] = z_exact[has] / n_exact[has]
+        meas_var[has] = 0.0
+    return CellMeasurements(
+        touched, meas_z, meas_var, lowest[touched].astype(np.float64), count[touched]
+    )
 
 
 def measurement_update(
@@ -229,20 +126,18 @@ def measurement_update(
     sensor_position: np.ndarray,
     time_now: float,
     params: UpdateParams,
-    always_sort: bool = False,
 ) -> UpdateCounts:
     """Fuse points (flat buffer cell index, height, variance) into flat raw-map layers in place.
 
     ``layers`` maps the raw layer names to 1-D float32 views of the map's arrays. ``colors`` is
-    None or (N,) float32 packed RGB. ``always_sort`` forces the sorting path (same result).
+    None or (N,) float32 packed RGB.
     """
     counts = UpdateCounts(points=len(cells))
     if len(cells) == 0:
         return counts
     thr = float(params.mahalanobis_distance_threshold)
     n_cells = layers["elevation"].size
-    builder = cell_measurements_sorted if always_sort else cell_measurements
-    meas = builder(cells, z, variances, n_cells, params)
+    meas = cell_measurements(cells, z, variances, n_cells, params)
     target, meas_z, meas_var = meas.cells, meas.z, meas.variance
     n_groups = len(target)
 
