@@ -202,3 +202,18 @@ def test_bad_transform_shape_is_rejected(tmp_path):
     with pytest.raises(ValueError, match="4x4"):
         log_pose(rec, "world/robot", np.eye(3))
     close_recording(rec)
+
+
+def test_replay_blueprint_views_as_stored_in_the_recording(tmp_path):
+    contents = record(tmp_path, lambda rec: log_scalars(rec, {"a": 1.0}), replay_blueprint())
+    views = {view["name"]: view for view in contents.views}
+    fused, raw = views["3-D: elevation_map"], views["3-D: elevation_map_raw"]
+    assert fused["class"] == raw["class"] == "3D"
+    # each 3-D view hides the other map and its own 2-D layer images
+    assert "- world/elevation_map_raw/**" in fused["contents"]
+    assert "- world/elevation_map/layers/**" in fused["contents"]
+    assert "- world/elevation_map/**" in raw["contents"]
+    assert views["elevation"]["origin"] == "world/elevation_map/layers/elevation"
+    assert views["point counts"]["class"] == views["timings (ms)"]["class"] == "TimeSeries"
+    assert "+ stats/points_in" in views["point counts"]["contents"]
+    assert "- stats/points_in" in views["timings (ms)"]["contents"]

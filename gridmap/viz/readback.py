@@ -15,14 +15,19 @@ import numpy as np
 
 
 class RecordingContents:
-    """All chunks of the first recording in an .rrd file, indexed by entity and component."""
+    """All chunks of the first recording in an .rrd file, indexed by entity and component.
+
+    ``views`` lists the first blueprint's views (class, origin, name, contents queries).
+    """
 
     def __init__(self, path: str | Path) -> None:
         from rerun.chunk import RrdReader
 
         self.path = Path(path)
         reader = RrdReader(self.path)
-        self.blueprint_count = len(reader.blueprints())
+        blueprints = reader.blueprints()
+        self.blueprint_count = len(blueprints)
+        self.views = _views(reader, blueprints[0]) if blueprints else []
         # entity -> component -> list of (time per timeline, value)
         self._rows: dict[str, dict[str, list[tuple[dict[str, Any], Any]]]] = defaultdict(
             lambda: defaultdict(list)
@@ -83,6 +88,30 @@ class RecordingContents:
         buffer = np.asarray(self.scalar(entity, "Image:buffer", index), dtype=np.uint8)
         height, width = int(fmt["height"]), int(fmt["width"])
         return buffer.reshape(height, width, -1)
+
+
+def _views(reader: Any, store: Any) -> list[dict[str, Any]]:
+    """The blueprint's views: ``{"class": "3D", "origin": ..., "contents": [...], "name": ...}``."""
+    views: dict[str, dict[str, Any]] = defaultdict(dict)
+    fields = {
+        "ViewBlueprint:class_identifier": "class",
+        "ViewBlueprint:space_origin": "origin",
+        "ViewBlueprint:display_name": "name",
+        "ViewContents:query": "contents",
+    }
+    for chunk in reader.stream(store=store):
+        path = chunk.entity_path
+        if not path.startswith("/view/"):
+            continue
+        key = path.removeprefix("/view/").split("/")[0]
+        batch = chunk.to_record_batch()
+        for column, name in fields.items():
+            if column in batch.schema.names:
+                values = [v for v in batch.column(column).to_pylist() if v is not None]
+                if values:
+                    value = values[-1]
+                    views[key][name] = value if name == "contents" else value[0]
+    return list(views.values())
 
 
 def _time_key(item: tuple[dict[str, Any], Any]) -> tuple[int, ...]:
