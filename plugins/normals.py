@@ -24,29 +24,38 @@ _AXES = {
 
 def area_normals(
     height: np.ndarray, resolution: float, radius: float, axis: np.ndarray
-) -> np.ndarray:
-    """Normals (H, W, 3) of the plane through the finite points within ``radius`` of each
-    finite cell, oriented towards ``axis``; +z where fewer than 3 points or the points lie on a
-    line (second eigenvalue <= 1e-8); NaN at non-finite cells."""
+) -> list[np.ndarray]:
+    """Normal components [x, y, z] (float32, shape of ``height``) of the plane through the
+    finite points within ``radius`` of each finite cell, oriented towards ``axis``; +z where
+    fewer than 3 points or the points lie on a line (second eigenvalue <= 1e-8); NaN at
+    non-finite cells."""
     valid = np.isfinite(height)
-    out = np.full((*height.shape, 3), np.nan)
     count, eigenvalues, normal = local_planes(
         height, resolution, disk_offsets(radius, resolution), valid
     )
     degenerate = (count < 3) | ~(eigenvalues[:, 1] > 1e-8)
     normal[degenerate] = (0.0, 0.0, 1.0)
-    flip = normal @ axis < 0.0
-    normal[flip] = -normal[flip]
-    out[valid] = normal
-    return out
+    sign = np.where(normal @ axis < 0.0, -1.0, 1.0)
+    flat = None if valid.all() else np.flatnonzero(valid)
+    components = []
+    for k in range(3):
+        values = (normal[:, k] * sign).astype(np.float32)
+        if flat is None:
+            components.append(values.reshape(height.shape))
+        else:
+            component = np.full(height.size, np.nan, dtype=np.float32)
+            component[flat] = values
+            components.append(component.reshape(height.shape))
+    return components
 
 
-def raster_normals(height: np.ndarray, resolution: float, axis: np.ndarray) -> np.ndarray:
-    """Normals (H, W, 3) from the neighbouring cells (grid_map's raster method): central
-    differences, one-sided where one neighbour is missing; NaN on the map border and where both
-    neighbours along an axis, or one neighbour and the cell, are missing."""
+def raster_normals(height: np.ndarray, resolution: float, axis: np.ndarray) -> list[np.ndarray]:
+    """Normal components [x, y, z] (float32) from the neighbouring cells (grid_map's raster
+    method): central differences, one-sided where one neighbour is missing; NaN on the map
+    border and where both neighbours along an axis, or one neighbour and the cell, are
+    missing."""
     n0, n1 = height.shape
-    out = np.full((n0, n1, 3), np.nan)
+    out = [np.full((n0, n1), np.nan, dtype=np.float32) for _ in range(3)]
     if n0 < 3 or n1 < 3:
         return out
     centre = height[1:-1, 1:-1]
@@ -76,7 +85,7 @@ def raster_normals(height: np.ndarray, resolution: float, axis: np.ndarray) -> n
     for k, component in enumerate(components):
         oriented = np.where(flip, -component, component)
         oriented[invalid] = np.nan
-        out[1:-1, 1:-1, k] = oriented
+        out[k][1:-1, 1:-1] = oriented
     return out
 
 
@@ -121,8 +130,8 @@ class NormalVectorsFilter(Filter):
         else:
             normals = raster_normals(height, grid_map.resolution, axis)
         prefix = p["output_layers_prefix"]
-        for k, name in enumerate("xyz"):
-            grid_map.set_unwrapped(prefix + name, normals[:, :, k].astype(np.float32))
+        for name, component in zip("xyz", normals, strict=True):
+            grid_map.set_unwrapped(prefix + name, component)
 
 
 def curvature(height: np.ndarray, resolution: float) -> np.ndarray:
