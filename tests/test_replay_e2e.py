@@ -107,6 +107,8 @@ def replayed(request, tmp_path_factory):
         "--fuse-rate",
         "0.5",
     ]
+    if request.param == "ros2_sqlite3":
+        args += ["--storage", "sqlite3"]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
     return {
@@ -124,6 +126,17 @@ def test_summary_reports_frames_points_and_outputs(replayed):
     assert "frames: 41 used, 0 skipped of 41 clouds" in out
     assert "time per stage:" in out
     assert str(replayed["rrd"]) in out
+
+
+def test_output_bag_format_follows_the_options(replayed):
+    bag = replayed["bag"]
+    if replayed["kind"] == "ros1_bag":
+        assert bag.is_file() and bag.read_bytes()[:13] == b"#ROSBAG V2.0\n"
+        return
+    metadata = (bag / "metadata.yaml").read_text()
+    storage = "sqlite3" if replayed["kind"] == "ros2_sqlite3" else "mcap"
+    assert f"storage_identifier: {storage}" in metadata
+    assert list(bag.glob("*.db3" if storage == "sqlite3" else "*.mcap"))
 
 
 def test_bag_holds_raw_map_per_update_and_fused_maps(replayed):
