@@ -4,6 +4,7 @@ grid_map_demos chain and the ``gridmap filters`` command."""
 
 from __future__ import annotations
 
+import re
 import sys
 import textwrap
 from pathlib import Path
@@ -445,3 +446,42 @@ def test_update_in_place_on_request(tmp_path):
     out = chain.update(m, copy=False)
     assert out is m
     assert m.layers == ["elevation", "smooth", "diff"]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "grid_map_filters:\n  - {name: a, type: MockFilter, params: {processing_time: 0}}\n"
+            "  - {name: a, type: MockFilter, params: {processing_time: 0}}\n",
+            "two filters are named 'a'",
+        ),
+        (
+            "grid_map_filters:\n  - {name: a, type: MockFilter, params: [1, 2]}\n",
+            "'params' must be a mapping",
+        ),
+        ("grid_map_filters:\n  - {name: a, type: MockFilter, prams: {}}\n", "unknown key 'prams'"),
+        ("grid_map_filters:\n  - {name: 3, type: MockFilter}\n", "'name' must be a string"),
+        ("grid_map_filters:\n  - {name: a, type: 7}\n", "filter type must be a non-empty string"),
+        ("[1, 2]\n", "filter #1 must be a mapping"),
+        ("", "the filter chain file is empty"),
+    ],
+)
+def test_malformed_entries(tmp_path, text, message):
+    with pytest.raises(FilterError, match=re.escape(message)):
+        FilterChain.from_yaml(write(tmp_path, text))
+
+
+def test_ros2_chain_selected_by_node_and_chain_key(tmp_path):
+    text = (
+        ROS2 + "\nother_node:\n  ros__parameters:\n    filters:\n      filter1:\n"
+        "        {name: m, type: MockFilter, params: {processing_time: 0}}\n"
+    )
+    path = write(tmp_path, text)
+    assert [f.name for f in FilterChain.from_yaml(path, key="my_node/filters")] == [
+        "smooth",
+        "slope_like",
+    ]
+    assert len(FilterChain.from_yaml(path, key="other_node/filters")) == 1
+    with pytest.raises(FilterError, match=r"no filter chain under 'x'.*my_node/filters"):
+        FilterChain.from_yaml(path, key="x")
