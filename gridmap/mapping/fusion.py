@@ -89,16 +89,25 @@ def weighted_quantile_rows(
 
 
 def _ellipses(sx: np.ndarray, sy: np.ndarray, sxy: np.ndarray, resolution: float):
-    """Semi-axes, rotation and standard deviations of the cells' horizontal ellipses."""
-    half_trace = 0.5 * (sx + sy)
-    root = np.sqrt((0.5 * (sx - sy)) ** 2 + sxy**2)
-    lam_max = np.abs(half_trace + root)
-    lam_min = np.abs(half_trace - root)
-    theta = 0.5 * np.arctan2(2.0 * sxy, sx - sy)  # direction of the major axis
+    """Semi-axes, cos/sin of the rotation and standard deviations of the cells' ellipses."""
+    if not sxy.any():  # axis-aligned (no xy covariance): skip the trigonometry
+        x_major = sx >= sy
+        lam_max = np.where(x_major, sx, sy)
+        lam_min = np.where(x_major, sy, sx)
+        cos_t = x_major.astype(np.float64)
+        sin_t = 1.0 - cos_t
+    else:
+        half_trace = 0.5 * (sx + sy)
+        root = np.sqrt((0.5 * (sx - sy)) ** 2 + sxy**2)
+        lam_max = np.abs(half_trace + root)
+        lam_min = np.abs(half_trace - root)
+        theta = 0.5 * np.arctan2(2.0 * sxy, sx - sy)  # direction of the major axis
+        cos_t, sin_t = np.cos(theta), np.sin(theta)
     extension = np.sqrt(2.0) * resolution
-    semi_a = UNCERTAINTY_FACTOR * np.sqrt(lam_max) + 0.5 * extension
-    semi_b = UNCERTAINTY_FACTOR * np.sqrt(lam_min) + 0.5 * extension
-    return semi_a, semi_b, theta, np.sqrt(lam_max), np.sqrt(lam_min)
+    sd1, sd2 = np.sqrt(lam_max), np.sqrt(lam_min)
+    semi_a = UNCERTAINTY_FACTOR * sd1 + 0.5 * extension
+    semi_b = UNCERTAINTY_FACTOR * sd2 + 0.5 * extension
+    return semi_a, semi_b, cos_t, sin_t, sd1, sd2
 
 
 def fuse_layers(
@@ -132,8 +141,7 @@ def fuse_layers(
     sx = hvx[ci, cj].astype(np.float64)
     sy = hvy[ci, cj].astype(np.float64)
     sxy = sxy_all[ci, cj].astype(np.float64)
-    semi_a, semi_b, theta, sd1, sd2 = _ellipses(sx, sy, sxy, r)
-    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    semi_a, semi_b, cos_t, sin_t, sd1, sd2 = _ellipses(sx, sy, sxy, r)
     half_x = np.sqrt((semi_a * cos_t) ** 2 + (semi_b * sin_t) ** 2)
     half_y = np.sqrt((semi_a * sin_t) ** 2 + (semi_b * cos_t) ** 2)
     kx = np.minimum(np.floor(half_x / r + 1e-9).astype(np.int64), n0)
@@ -144,10 +152,11 @@ def fuse_layers(
     width = n1 + 2 * pad
     sd = np.sqrt(np.maximum(variance.astype(np.float64), 0.0))
     elev = np.where(valid, elevation.astype(np.float64), np.nan)
+    # float32 stacks: the storage precision, half the memory traffic of float64
     padded = {
-        "mean": np.pad(elev, pad, constant_values=np.nan).ravel(),
-        "low": np.pad(elev - 2.0 * sd, pad, constant_values=np.nan).ravel(),
-        "up": np.pad(elev + 2.0 * sd, pad, constant_values=np.nan).ravel(),
+        "mean": np.pad(elev, pad, constant_values=np.nan).astype(np.float32).ravel(),
+        "low": np.pad(elev - 2.0 * sd, pad, constant_values=np.nan).astype(np.float32).ravel(),
+        "up": np.pad(elev + 2.0 * sd, pad, constant_values=np.nan).astype(np.float32).ravel(),
     }
     if compute_variance:
         padded["var"] = np.pad(np.where(valid, variance, np.nan), pad, constant_values=np.nan)
@@ -155,9 +164,12 @@ def fuse_layers(
     base = (ci + pad) * width + (cj + pad)
     cell = _CellEllipses(semi_a, semi_b, cos_t, sin_t, sd1, sd2, sx, sy, sxy)
     group_key = kx * (n1 + 1) + ky
-    keys, inverse = np.unique(group_key, return_inverse=True)
-    for g, key in enumerate(keys):
-        members = np.flatnonzero(inverse == g)
+    if (group_key == group_key[0]).all():  # the common case: one ellipse size everywhere
+        groups = [(int(group_key[0]), np.arange(len(group_key)))]
+    else:
+        keys, inverse = np.unique(group_key, return_inverse=True)
+        groups = [(int(k), np.flatnonzero(inverse == g)) for g, k in enumerate(keys)]
+    for key, members in groups:
         gx, gy = int(key // (n1 + 1)), int(key % (n1 + 1))
         di, dj = np.meshgrid(np.arange(-gx, gx + 1), np.arange(-gy, gy + 1), indexing="ij")
         di, dj = di.ravel(), dj.ravel()
@@ -217,10 +229,10 @@ def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> 
     flat = offsets[:, None] + base[None, sel]
     means = padded["mean"][flat]
     valid = ~np.isnan(means)
-    w = np.where(valid, weight, 0.0)
+    w = np.where(valid, weight.astype(np.float32), np.float32(0.0))
     np.copyto(means, 0.0, where=~valid)
-    total = w.sum(axis=0)
-    mean = (w * means).sum(axis=0) / total
+    total = w.sum(axis=0, dtype=np.float64)
+    mean = (w * means).sum(axis=0, dtype=np.float64) / total
     i = ci[sel]
     j = cj[sel]
     result.elevation[i, j] = mean
@@ -307,7 +319,7 @@ def _packed_quantile(
         return np.full(m, vmin)
     scale = float(2**_VALUE_BITS - 1) / span
     rows = np.arange(s, dtype=np.int64)
-    vq = values.T - vmin  # (M, S): numpy sorts contiguous rows fastest
+    vq = values.T.astype(np.float64) - vmin  # (M, S): numpy sorts contiguous rows fastest
     vq *= scale
     with np.errstate(invalid="ignore"):  # NaN (invalid) entries are overwritten below
         key = vq.astype(np.int64)
