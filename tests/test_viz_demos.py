@@ -152,11 +152,18 @@ def test_image_demo_height_from_grey_and_colour_from_rgb(tmp_path):
 
 
 def test_image_demo_on_grid_maps_terrain(shared_data, tmp_path):
-    result = image.run(None, shared_data / "real" / "grid_map_terrain.png")
+    path = tmp_path / "terrain.rrd"
+    result = image.run(path, shared_data / "real" / "grid_map_terrain.png")
     assert tuple(result.grid_map.size) == (500, 500)
     values = result.grid_map["elevation"]
     assert np.nanmin(values) >= -0.1 - 1e-6
     assert np.nanmax(values) <= 0.1 + 1e-6
+    # the drawing is grey, so the mesh is coloured by height (turbo), not in grey
+    colors = np.asarray(
+        RecordingContents(path).values("world/map/mesh", "Mesh3D:vertex_colors")[-1]
+    )
+    r, g, b = (colors >> 24) & 0xFF, (colors >> 16) & 0xFF, (colors >> 8) & 0xFF
+    assert ((np.maximum(r, np.maximum(g, b)) - np.minimum(r, np.minimum(g, b))) > 64).mean() > 0.5
 
 
 def test_image_demo_missing_image_is_a_clear_error(tmp_path):

@@ -115,10 +115,13 @@ def run(
 
 
 def _is_coloured(grid_map: object) -> bool:
+    """Whether the colour layer has real colour: some pixels' channels differ by more than a
+    few levels (grey drawings carry ±4 levels of noise between channels)."""
     from gridmap.viz.colormaps import unpack_rgb
 
-    rgb = unpack_rgb(grid_map["color"]).astype(int)  # type: ignore[index]
-    return bool(np.any(rgb[..., 0] != rgb[..., 1]) or np.any(rgb[..., 1] != rgb[..., 2]))
+    rgb = unpack_rgb(grid_map["color"]).astype(np.int16)  # type: ignore[index]
+    spread = rgb.max(axis=-1) - rgb.min(axis=-1)
+    return bool((spread > 16).mean() > 0.01)
 
 
 def _arguments(parser: argparse.ArgumentParser) -> None:
