@@ -485,3 +485,10 @@ def test_ros2_chain_selected_by_node_and_chain_key(tmp_path):
     assert len(FilterChain.from_yaml(path, key="other_node/filters")) == 1
     with pytest.raises(FilterError, match=r"no filter chain under 'x'.*my_node/filters"):
         FilterChain.from_yaml(path, key="x")
+
+
+def test_expected_layers_are_checked_at_construction(tmp_path):
+    path = write(tmp_path, ROS1)
+    assert len(FilterChain.from_yaml(path, layers=["elevation", "variance"])) == 2
+    with pytest.raises(FilterError, match=r"'smooth'.*input layer 'elevation' is not in the map"):
+        FilterChain.from_yaml(path, layers=["height"])

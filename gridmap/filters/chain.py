@@ -66,9 +66,12 @@ class FilterChain:
     # construction
 
     @classmethod
-    def from_yaml(cls, path: str | Path, key: str | None = None) -> FilterChain:
+    def from_yaml(
+        cls, path: str | Path, key: str | None = None, layers: Sequence[str] | None = None
+    ) -> FilterChain:
         """Read a chain file (ROS 1 or ROS 2 layout); ``key`` picks the chain when the file
-        holds several (``grid_map_filters``, or ``node/chain`` for ROS 2)."""
+        holds several (``grid_map_filters``, or ``node/chain`` for ROS 2). With ``layers``
+        (the layers the maps will have), missing input layers are reported here too."""
         import yaml
 
         path = Path(path)
@@ -82,7 +85,7 @@ class FilterChain:
             where = getattr(error, "problem_mark", None)
             line = f" (line {where.line + 1})" if where is not None else ""
             raise FilterError(f"{path}: not valid YAML{line}: {error}") from None
-        return cls.from_config(data, key=key, source=str(path))
+        return cls.from_config(data, key=key, source=str(path), layers=layers)
 
     @classmethod
     def from_config(cls, data: Any, key: str | None = None, source: str = "<chain>") -> FilterChain:
