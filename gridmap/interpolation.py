@@ -157,78 +157,92 @@ _CHUNK = 1 << 15  # positions per block: keeps the temporaries in cache and reus
 def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
     """Bilinear into ``out`` for positions all strictly inside the map; False otherwise.
 
-    The fast path: same cell choice as :func:`_linear` (and grid_map) but without the exact
-    index computation (the block's origin is ceil(t) of the continuous index t; at a cell
-    centre grid_map's comparison decides), in cache-sized blocks with preallocated
-    temporaries. Positions whose block leaves the map are redone by the exact general path.
+    The fast path, in cache-sized blocks with preallocated temporaries: the block's origin
+    (min-x/min-y corner) is ceil(t) of the continuous unwrapped index t = (first − p)/r. This
+    equals grid_map's choice except within rounding of a cell centre, where the other corner
+    has weight ~0 and the value agrees unless that corner is NaN. So positions there (when the
+    layer has NaN), and positions whose block leaves the map (grid_map: nearest cell), are
+    redone by the exact general path. The sum is ordered differently from grid_map's: results
+    can differ from the scalar form by one float32 ulp.
     """
     r = g.r
     bounds = ((g.first_x, g.n0), (g.first_y, g.n1))
     for column, (first, n) in enumerate(bounds):
-        # continuous unwrapped index t = (first − p)/r: cell k is centred at t = k
         lo = (first - pts[:, column].max()) / r
         hi = (first - pts[:, column].min()) / r
         if not (lo > -0.5 + 1e-6 and hi < n - 0.5 - 1e-6):  # also False for NaN
             return False  # on or near an edge (or outside): the general path
     row, row_plus_x, col, col_plus_y = g.tables()
     flat = g.flat
-    n_axis = (g.n0, g.n1)
+    n0, n1 = g.n0, g.n1
+    plain = g.s0 == 0 and g.s1 == 0
+    has_nan = bool(np.isnan(flat).any())
     size = min(_CHUNK, len(pts))
-    t = [np.empty(size), np.empty(size)]
-    c = [np.empty(size), np.empty(size)]
-    scratch = np.empty(size)
-    below = np.empty(size, dtype=bool)
+    weight = [np.empty(size), np.empty(size)]
+    flip = [np.empty(size), np.empty(size)]
     corner = [np.empty(size, dtype=np.intp), np.empty(size, dtype=np.intp)]
     offsets = [np.empty(size, dtype=np.intp) for _ in range(4)]
     flat_index = np.empty(size, dtype=np.intp)
     value = np.empty(size, dtype=np.float32)
-    acc = np.empty(size)
-    lower = np.empty(size)
-    edge = np.empty(size, dtype=bool)
-    edge_points = []
+    acc, lower, scratch = np.empty(size), np.empty(size), np.empty(size)
+    edge, below = np.empty(size, dtype=bool), np.empty(size, dtype=bool)
+    redo = []
     for start in range(0, len(pts), size):
         block = pts[start : start + size]
         k = len(block)
         if k != size:
-            t = [a[:k] for a in t]
-            c = [a[:k] for a in c]
-            scratch, below, acc, lower = scratch[:k], below[:k], acc[:k], lower[:k]
-            corner = [a[:k] for a in corner]
-            edge = edge[:k]
+            weight, flip, corner = (
+                [a[:k] for a in weight],
+                [a[:k] for a in flip],
+                [a[:k] for a in corner],
+            )
             offsets = [a[:k] for a in offsets]
-            flat_index, value = flat_index[:k], value[:k]
-        for axis, (first, _) in enumerate(bounds):
-            p = block[:, axis]
-            tc, uc = t[axis], c[axis]
-            np.subtract(first, p, out=tc)
-            tc /= r
-            # The block's origin (min-x/min-y corner) is the cell with t just above: ceil(t).
-            np.ceil(tc, out=uc)
-            np.subtract(uc, tc, out=scratch)  # weight of the +x (+y) neighbour
-            if scratch.min() < 1e-9 or scratch.max() > 1.0 - 1e-9:
-                # A position at a cell centre (up to rounding): decide as grid_map does, by
-                # comparing with the centre of the containing cell (rint(t) well inside).
-                np.rint(tc, out=uc)
-                np.multiply(uc, r, out=scratch)
-                np.subtract(first, scratch, out=scratch)
-                np.less(p, scratch, out=below)
-                uc += below
-                np.subtract(uc, tc, out=scratch)
-            np.copyto(corner[axis], uc, casting="unsafe")
-            np.copyto(tc, scratch)
+            flat_index, value, acc, lower, scratch = (
+                flat_index[:k],
+                value[:k],
+                acc[:k],
+                lower[:k],
+                scratch[:k],
+            )
+            edge, below = edge[:k], below[:k]
+        for axis, (first, n) in enumerate(bounds):
+            t, origin = weight[axis], flip[axis]
+            np.subtract(first, block[:, axis], out=t)
+            t /= r
+            np.ceil(t, out=origin)
+            np.copyto(corner[axis], origin, casting="unsafe")
+            np.subtract(origin, t, out=t)  # weight of the +x (+y) neighbour: (p − origin)/r
             # The block leaves the map where the origin is 0 or n: (origin − 1) as unsigned ≥ n − 1.
             np.subtract(corner[axis], 1, out=flat_index)
-            np.greater_equal(flat_index.view(np.uintp), n_axis[axis] - 1, out=below)
+            np.greater_equal(flat_index.view(np.uintp), n - 1, out=below if axis else edge)
             if axis:
                 edge |= below
-            else:
-                np.copyto(edge, below)
-        np.take(row, corner[0], out=offsets[0])
-        np.take(row_plus_x, corner[0], out=offsets[1])
-        np.take(col, corner[1], out=offsets[2])
-        np.take(col_plus_y, corner[1], out=offsets[3])
-        rx, ry = t
-        fx, fy = c
+        if plain:
+            np.multiply(corner[0], n1, out=offsets[0])
+            np.subtract(offsets[0], n1, out=offsets[1])
+            np.copyto(offsets[2], corner[1])
+            np.subtract(corner[1], 1, out=offsets[3])
+        else:
+            np.take(row, corner[0], out=offsets[0])
+            np.take(row_plus_x, corner[0], out=offsets[1])
+            np.take(col, corner[1], out=offsets[2])
+            np.take(col_plus_y, corner[1], out=offsets[3])
+        if has_nan:
+            # Within rounding of a cell centre grid_map may pick the other block; with NaN in
+            # the layer that can matter (NaN · 0), so redo those positions exactly.
+            for axis in (0, 1):
+                np.subtract(weight[axis], 0.5, out=scratch)
+                np.abs(scratch, out=scratch)
+                np.greater(scratch, 0.5 - 1e-9, out=below)
+                edge |= below
+        if edge.any():  # keep the gathers in range; these positions are redone below
+            np.clip(offsets[0], 0, n0 * n1 - n1, out=offsets[0])
+            np.clip(offsets[1], 0, n0 * n1 - n1, out=offsets[1])
+            np.clip(offsets[2], 0, n1 - 1, out=offsets[2])
+            np.clip(offsets[3], 0, n1 - 1, out=offsets[3])
+            redo.append(start + np.flatnonzero(edge))
+        rx, ry = weight
+        fx, fy = flip
         np.subtract(1.0, rx, out=fx)
         np.subtract(1.0, ry, out=fy)
         # (f00·fx + f10·rx)·fy + (f01·fx + f11·rx)·ry
@@ -250,11 +264,8 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
         lower *= ry
         acc += lower
         out[start : start + k] = acc
-        if edge.any():
-            edge_points.append(start + np.flatnonzero(edge))
-    if edge_points:
-        # grid_map falls back to the nearest cell there; the exact general path decides.
-        where = np.concatenate(edge_points)
+    if redo:
+        where = np.unique(np.concatenate(redo))
         sel = pts[where]
         idx, _ = _locate(g, sel)
         out[where] = _linear(g, sel[:, 0], sel[:, 1], idx[:, 0], idx[:, 1])

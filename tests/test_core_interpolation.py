@@ -186,7 +186,10 @@ def test_vectorized_equals_scalar(di, dj, seed):
                 assert np.isnan(v)
                 continue
             s = m.at_position("z", p, method)
-            assert np.array_equal(np.float32(s), v, equal_nan=True), method
+            if np.isnan(s):
+                assert np.isnan(v), method
+            else:  # the vectorized sums may round differently: one float32 ulp
+                assert v == pytest.approx(s, rel=3e-7, abs=1e-30), method
 
 
 def test_cubic_methods_interpolate_smooth_data():
