@@ -88,13 +88,23 @@ class FilterChain:
         return cls.from_config(data, key=key, source=str(path), layers=layers)
 
     @classmethod
-    def from_config(cls, data: Any, key: str | None = None, source: str = "<chain>") -> FilterChain:
-        """Build from already-loaded YAML data (any of the accepted layouts)."""
+    def from_config(
+        cls,
+        data: Any,
+        key: str | None = None,
+        source: str = "<chain>",
+        layers: Sequence[str] | None = None,
+    ) -> FilterChain:
+        """Build from already-loaded YAML data (any of the accepted layouts); ``layers`` as in
+        :meth:`from_yaml`."""
         entries = _find_entries(data, key, source)
         filters = []
         for position, entry in enumerate(entries, start=1):
             filters.append(_build_filter(entry, position, source))
-        return cls(filters, source=source)
+        chain = cls(filters, source=source)
+        if layers is not None:
+            chain.check_layers(layers)
+        return chain
 
     # -------------------------------------------------------------------------------------
     # running
