@@ -411,7 +411,6 @@ class Replay:
         self.use_log_time = False
         self.config_topics: list[str] = []
         self.source_topics: set[str] = set()
-        self._rrd_logged_static = False
         self._png_count = 0
 
     # -- set-up ----------------------------------------------------------------------------
@@ -613,9 +612,8 @@ class Replay:
         from gridmap.mapping.sensor_models import SENSOR_PRESETS, sensor_preset
 
         opts = self.options
-        config_path = opts.config
-        if config_path is None and self.options.log is None and SAMPLE_CONFIG.is_file():
-            config_path = SAMPLE_CONFIG
+        config_path = self._config_path()
+        if config_path is not None and opts.config is None:
             self._pick(f"mapping config: the sample's {SAMPLE_CONFIG.name}")
         cfg = MappingConfig() if config_path is None else MappingConfig.from_yaml(config_path)
         sensor = opts.sensor
@@ -650,6 +648,11 @@ class Replay:
                 f"map: {length:g} × {length:g} m at {resolution:g} m, from the first cloud's "
                 f"reach ({reach:.1f} m for 95 % of its points; no --config)"
             )
+        else:
+            self._pick(
+                f"map: {cfg.length_in_x:g} × {cfg.length_in_y:g} m at {cfg.resolution:g} m, "
+                f"sensor model {cfg.sensor_processor.type} (from {Path(config_path).name})"
+            )
         cfg.map_frame_id = self.map_frame
         cfg.robot_base_frame_id = self.base_frame
         cfg.sensor_frame_id = self.sensor_frame
@@ -657,7 +660,7 @@ class Replay:
 
     # -- outputs ---------------------------------------------------------------------------
 
-    def _open_outputs(self, stack: contextlib.ExitStack, typestore_version: int) -> None:
+    def _open_outputs(self, stack: contextlib.ExitStack) -> None:
         from gridmap.io.writer import atomic_output, check_output
 
         opts = self.options
@@ -1013,7 +1016,7 @@ class Replay:
             if not opts.static and "/tf" in reader.topics_of_type(TF_TYPE):
                 topics.append("/tf")
             with contextlib.ExitStack() as stack:
-                self._open_outputs(stack, reader.ros_version)
+                self._open_outputs(stack)
                 self.progress.start(summary.frames_total)
                 first_time = last_time = None
                 try:
