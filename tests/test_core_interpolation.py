@@ -202,3 +202,24 @@ def test_cubic_methods_interpolate_smooth_data():
     assert err["cubic_convolution"] < err["linear"] < err["nearest"]
     assert err["cubic"] < err["linear"]
     assert err["cubic_convolution"] < 1e-3
+
+
+@pytest.mark.parametrize("moved", [False, True])
+def test_vectorized_linear_at_cell_centres_and_corners_with_nan(moved):
+    # Positions at (and within rounding of) cell centres and corners, next to NaN cells: the
+    # vectorized fast path must pick grid_map's block (NaN · 0 is NaN) exactly as the scalar form.
+    rng = np.random.default_rng(3)
+    m = grid(60, 40, 0.05, position=(0.2, 0.1))
+    if moved:
+        m.move((0.57, -0.33))
+    m["z"][:] = rng.random(tuple(m.size))
+    m["z"][rng.random(tuple(m.size)) < 0.2] = np.nan
+    x, y = m.cell_positions()
+    centres = np.column_stack([x.ravel(), y.ravel()])
+    pts = np.concatenate([centres, centres + 0.025, centres * (1 + 1e-15), centres - 1e-16])
+    pts = pts[[m.is_inside(p) for p in pts]]
+    vec = m.at_positions("z", pts, "linear")
+    ref = np.array([m.at_position("z", p, "linear") for p in pts], dtype=np.float32)
+    assert np.array_equal(np.isnan(vec), np.isnan(ref))
+    finite = ~np.isnan(ref)
+    assert np.allclose(vec[finite], ref[finite], rtol=3e-7, atol=0)
