@@ -63,7 +63,7 @@ REPLAY_STATS_VIEWS: dict[str, list[str]] = {
 
 def replay_blueprint(
     map_paths: Sequence[str] = ("world/elevation_map", "world/elevation_map_raw"),
-    layers: Sequence[str] = ("elevation", "variance", "upper_bound", "lower_bound"),
+    layers: Sequence[str] = ("elevation", "upper_bound", "lower_bound", "color"),
     stats_path: str | None = "stats",
     timeline: str = "log_time",
     eye: tuple[Sequence[float], Sequence[float]] | None = None,
