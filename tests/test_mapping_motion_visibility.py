@@ -175,3 +175,45 @@ def test_visibility_cleanup_runs_at_its_rate_inside_add():
     stats = mapper.add_point_cloud(floor, int(2e9), _sensor_at(*s2), np.eye(4))
     assert stats.cells_removed_visibility == 1
     assert "visibility" in stats.timings
+
+
+def test_max_height_layer_equals_a_per_ray_loop():
+    from gridmap.mapping.visibility import max_height_layer
+
+    rng = np.random.default_rng(4)
+    n0, n1, r = 12, 9, 0.1
+    origin_x, origin_y = 0.55, 0.4  # centre of unwrapped cell (0, 0)
+    cx = np.broadcast_to((origin_x - r * np.arange(n0))[:, None], (n0, n1))
+    cy = np.broadcast_to((origin_y - r * np.arange(n1))[None, :], (n0, n1))
+    lowest = np.where(rng.random((n0, n1)) < 0.5, rng.uniform(0, 0.3, (n0, n1)), np.nan)
+    sensor = [np.full((n0, n1), v) for v in (rng.uniform(-0.5, 0.5), rng.uniform(-0.4, 0.4), 1.2)]
+    valid = np.ones((n0, n1), dtype=bool)
+    got = max_height_layer(
+        lowest.astype(np.float32),
+        *(s.astype(np.float32) for s in sensor),
+        valid=valid,
+        cell_x=cx,
+        cell_y=cy,
+        origin_x=origin_x,
+        origin_y=origin_y,
+        resolution=r,
+    )
+    ref = np.full((n0, n1), np.inf)
+    sx, sy, sz = (float(s[0, 0]) for s in sensor)
+    sx, sy, sz = float(np.float32(sx)), float(np.float32(sy)), float(np.float32(sz))
+    si = int((origin_x + r / 2 - sx) / r)
+    sj = int((origin_y + r / 2 - sy) / r)
+    for ti in range(n0):
+        for tj in range(n1):
+            if np.isnan(lowest[ti, tj]):
+                continue
+            low = float(np.float32(lowest[ti, tj]))
+            dist = math.hypot(cx[ti, tj] - sx, cy[ti, tj] - sy)
+            n = max(abs(ti - si), abs(tj - sj))
+            for k in range(n + 1):
+                i = round(si + (k / n if n else 0) * (ti - si))
+                j = round(sj + (k / n if n else 0) * (tj - sj))
+                dc = math.hypot(origin_x - r * i - sx, origin_y - r * j - sy)
+                ref[i, j] = min(ref[i, j], low + (sz - low) / dist * (dist - dc))
+    ref[np.isinf(ref)] = np.nan
+    assert np.allclose(got, ref, atol=1e-5, equal_nan=True)

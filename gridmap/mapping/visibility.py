@@ -22,7 +22,7 @@ SCAN_LAYERS = (
     "sensor_y_at_lowest_scan",
     "sensor_z_at_lowest_scan",
 )
-CHUNK_ELEMENTS = 2_000_000
+CHUNK_ELEMENTS = 1_000_000
 
 
 def max_height_layer(
@@ -66,50 +66,38 @@ def max_height_layer(
     ti, tj, sx, sy, sz, low, dist = (a[keep] for a in (ti, tj, sx, sy, sz, low, dist))
     si = si_f[keep].astype(np.int64)
     sj = sj_f[keep].astype(np.int64)
-    steps = np.maximum(np.abs(ti - si), np.abs(tj - sj))
-    order = np.argsort(steps, kind="stable")
-    bounds = _chunks(steps[order])
-    for a, b in bounds:
-        idx = order[a:b]
-        n = int(steps[idx].max())
-        k = np.arange(n + 1)[None, :]
-        m = steps[idx][:, None]
-        frac = np.divide(k, m, out=np.zeros((len(idx), n + 1)), where=m > 0)
-        ii = np.rint(si[idx, None] + frac * (ti[idx] - si[idx])[:, None]).astype(np.int64)
-        jj = np.rint(sj[idx, None] + frac * (tj[idx] - sj[idx])[:, None]).astype(np.int64)
-        on_ray = k <= m
-        cx = origin_x - r * ii
-        cy = origin_y - r * jj
-        to_cell = dist[idx, None] - np.hypot(cx - sx[idx, None], cy - sy[idx, None])
-        height = low[idx, None] + (sz[idx] - low[idx])[:, None] / dist[idx, None] * to_cell
-        flat = (ii * n1 + jj)[on_ray]
-        np.minimum.at(max_h, flat, height[on_ray])
+    di = ti - si
+    dj = tj - sj
+    steps = np.maximum(np.abs(di), np.abs(dj))
+    # along each ray the height falls linearly from the sensor to the lowest scan point:
+    # h(cell) = low + (sz − low)/dist · (dist − |cell − sensor|) = a − b·|cell − sensor|
+    b_coef = (sz - low) / dist
+    a_coef = low + b_coef * dist
+    counts = steps + 1
+    ends = np.cumsum(counts)
+    start = 0
+    budget = CHUNK_ELEMENTS
+    while start < len(counts):
+        # rays [start, stop) with about ``budget`` traced cells in total
+        base = ends[start - 1] if start else 0
+        stop = int(np.searchsorted(ends, base + budget, side="right"))
+        stop = max(stop, start + 1)
+        sel = slice(start, stop)
+        c = counts[sel]
+        ray = np.repeat(np.arange(stop - start), c)
+        first = np.cumsum(c) - c
+        k = np.arange(len(ray)) - np.repeat(first, c)
+        n = steps[sel][ray]
+        frac = np.divide(k, n, out=np.zeros(len(ray)), where=n > 0)
+        ii = np.rint(si[sel][ray] + frac * di[sel][ray]).astype(np.int64)
+        jj = np.rint(sj[sel][ray] + frac * dj[sel][ray]).astype(np.int64)
+        dcell = np.hypot((origin_x - r * ii) - sx[sel][ray], (origin_y - r * jj) - sy[sel][ray])
+        height = a_coef[sel][ray] - b_coef[sel][ray] * dcell
+        np.minimum.at(max_h, ii * n1 + jj, height)
+        start = stop
     out = max_h.reshape(n0, n1)
     out[np.isinf(out)] = np.nan
     return out.astype(np.float32)
-
-
-def _chunks(sorted_steps: np.ndarray) -> list[tuple[int, int]]:
-    """Split rays (sorted by length) into chunks of about CHUNK_ELEMENTS traced cells."""
-    out = []
-    start = 0
-    n = len(sorted_steps)
-    while start < n:
-        width = int(sorted_steps[min(n - 1, start)]) + 1
-        end = start + 1
-        # grow while (count × longest ray) stays within the budget
-        lo, hi = end, n
-        while lo < hi:
-            mid = (lo + hi + 1) // 2
-            if (mid - start) * (int(sorted_steps[mid - 1]) + 1) <= CHUNK_ELEMENTS:
-                lo = mid
-            else:
-                hi = mid - 1
-        end = max(lo, start + 1)
-        del width
-        out.append((start, end))
-        start = end
-    return out
 
 
 def cells_to_remove(
