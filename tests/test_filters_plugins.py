@@ -709,3 +709,28 @@ def test_signed_distance_matches_brute_force(moved):
         d = min(math.dist(p, q) for q in others)
         expected[idx] = -d if occupied[idx] else d
     np.testing.assert_allclose(out["sdf"], expected, atol=1e-5)
+
+
+@moved_or_not
+@pytest.mark.parametrize("mode", ["inside", "crop", "empty", "mean"])
+def test_sliding_window_5x5_matches_per_window_loop(moved, mode):
+    m = make_map(moved, layers=("e",), seed=12)
+    expression = "sqrt(sumOfFinites(square(e - meanOfFinites(e))) ./ numberOfFinites(e)) + max(e)"
+    out = run(
+        "SlidingWindowMathExpressionFilter",
+        m,
+        input_layer="e",
+        output_layer="o",
+        expression=expression,
+        window_length=0.45,
+        edge_handling=mode,
+    )
+    z = m.get_unwrapped("e").astype(float)
+    single = Expression(expression)
+    expected = np.full(z.shape, np.nan)
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            window = _window_ref(z, i, j, 5, mode)  # round(0.45 / 0.1) = 4 -> 5 cells
+            if window is not None:
+                expected[i, j] = single.evaluate({"e": window})[0, 0]
+    assert_layer(out.get_unwrapped("o"), expected, atol=1e-5)
