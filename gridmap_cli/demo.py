@@ -35,7 +35,7 @@ def _demo_list() -> str:
 
 @click.command(
     short_help="Run a grid_map demo into a Rerun recording.",
-    epilog="Demos:\n\n\b\n" + _demo_list() + "\n\nExample: gridmap demo simple --rrd simple.rrd"
+    epilog="Demos:\n\n\b\n" + _demo_list() + "\n\nExample: gridmap demo simple --rrd simple.rrd",
 )
 @click.argument("name", required=False)
 @click.option(
