@@ -226,3 +226,18 @@ def test_fuse_submap():
     for idx in np.ndindex(*sub.size):
         pos = sub.get_position(idx)
         assert sub.at("elevation", idx) == whole.at("elevation", whole.get_index(pos))
+
+
+def test_cell_indices_match_the_core_on_a_moved_map():
+    mapper = ElevationMapper(_cfg(length_in_x=1.3, length_in_y=0.9, resolution=0.05))
+    m = mapper.raw_map
+    m.move((0.37, -0.52))
+    rng = np.random.default_rng(6)
+    pts = rng.uniform(-1.5, 1.5, (5000, 2)).astype(np.float32)
+    # cell edges exactly
+    edges = (m.position + 0.5 * m.length - m.resolution * np.arange(3)[:, None]).astype(np.float32)
+    pts = np.concatenate([pts, edges])
+    flat, inside = mapper._cell_indices(pts[:, 0], pts[:, 1])
+    idx, ok = m.get_indices(pts.astype(np.float64))
+    assert np.array_equal(inside, ok)
+    assert np.array_equal(flat[inside], idx[ok, 0] * int(m.size[1]) + idx[ok, 1])

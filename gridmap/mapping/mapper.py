@@ -168,7 +168,8 @@ class ElevationMapper:
             t /= -r
             with np.errstate(invalid="ignore"):
                 idx = t.astype(np.int64)
-            np.clip(idx, 0, n - 1, out=idx)
+            # inside points truncate to 0 … n; only the far edge needs the clamp (as the core)
+            np.minimum(idx, n - 1, out=idx)
             if s:
                 idx += s
                 idx[idx >= n] -= n
