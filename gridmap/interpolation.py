@@ -154,10 +154,11 @@ def _linear(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarr
 _CHUNK = 1 << 15  # positions per block: keeps the temporaries in cache and reuses them
 
 
-def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
-    """Bilinear into ``out`` for positions all strictly inside the map; False otherwise.
+def _linear_blocked(g: _Grid, pts: np.ndarray, out: np.ndarray) -> None:
+    """Bilinear into ``out`` (NaN outside the map).
 
-    The fast path, in cache-sized blocks with preallocated temporaries: the block's origin
+    The fast path for blocks of positions strictly inside the map (others: the general path),
+    in cache-sized blocks with preallocated temporaries: the block's origin
     (min-x/min-y corner) is ceil(t) of the continuous unwrapped index t = (first − p)/r. This
     equals grid_map's choice except within rounding of a cell centre, where the other corner
     has weight ~0 and the value agrees unless that corner is NaN. So positions there (when the
@@ -167,11 +168,6 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
     """
     r = g.r
     bounds = ((g.first_x, g.n0), (g.first_y, g.n1))
-    for column, (first, n) in enumerate(bounds):
-        lo = (first - pts[:, column].max()) / r
-        hi = (first - pts[:, column].min()) / r
-        if not (lo > -0.5 + 1e-6 and hi < n - 0.5 - 1e-6):  # also False for NaN
-            return False  # on or near an edge (or outside): the general path
     row, row_plus_x, col, col_plus_y = g.tables()
     flat = g.flat
     n0, n1 = g.n0, g.n1
@@ -187,6 +183,7 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
     acc, lower, scratch = np.empty(size), np.empty(size), np.empty(size)
     edge, below = np.empty(size, dtype=bool), np.empty(size, dtype=bool)
     redo = []
+    general = []  # blocks with positions outside or on an edge: the general path
     for start in range(0, len(pts), size):
         block = pts[start : start + size]
         k = len(block)
@@ -205,10 +202,15 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
                 scratch[:k],
             )
             edge, below = edge[:k], below[:k]
+        strictly_inside = True
         for axis, (first, n) in enumerate(bounds):
             t, origin = weight[axis], flip[axis]
             np.subtract(first, block[:, axis], out=t)
             t /= r
+            # continuous unwrapped index: strictly inside the map ⇔ −0.5 < t < n − 0.5
+            if not (t.min() > -0.5 + 1e-6 and t.max() < n - 0.5 - 1e-6):  # False for NaN
+                strictly_inside = False
+                break
             np.ceil(t, out=origin)
             np.copyto(corner[axis], origin, casting="unsafe")
             np.subtract(origin, t, out=t)  # weight of the +x (+y) neighbour: (p − origin)/r
@@ -217,6 +219,9 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
             np.greater_equal(flat_index.view(np.uintp), n - 1, out=below if axis else edge)
             if axis:
                 edge |= below
+        if not strictly_inside:
+            general.append((start, k))
+            continue
         if plain:
             np.multiply(corner[0], n1, out=offsets[0])
             np.subtract(offsets[0], n1, out=offsets[1])
@@ -269,7 +274,8 @@ def _linear_interior(g: _Grid, pts: np.ndarray, out: np.ndarray) -> bool:
         sel = pts[where]
         idx, _ = _locate(g, sel)
         out[where] = _linear(g, sel[:, 0], sel[:, 1], idx[:, 0], idx[:, 1])
-    return True
+    for start, k in general:
+        out[start : start + k] = _evaluate_all(g, "linear", pts[start : start + k])
 
 
 def _cubic_convolution(
@@ -346,8 +352,16 @@ def at_positions(m: GridMap, layer: str, positions: Any, method: str = "nearest"
     out = np.full(len(pts), np.nan, dtype=np.float32)
     if m._resolution == 0.0 or len(pts) == 0:
         return out
-    if method == "linear" and _linear_interior(g, pts, out):
-        return out
+    if method == "linear":
+        _linear_blocked(g, pts, out)
+    else:
+        out[:] = _evaluate_all(g, method, pts)
+    return out
+
+
+def _evaluate_all(g: _Grid, method: str, pts: np.ndarray) -> np.ndarray:
+    """The general (exact) path: values for (N, 2) positions, NaN outside the map."""
+    out = np.full(len(pts), np.nan)
     idx, inside = _locate(g, pts)
     if inside.all():
         out[:] = _evaluate(g, method, pts[:, 0], pts[:, 1], idx[:, 0], idx[:, 1])
