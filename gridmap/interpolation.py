@@ -151,7 +151,7 @@ def _linear(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarr
     return out
 
 
-_CHUNK = 1 << 15  # positions per block: keeps the temporaries in cache and reuses them
+_CHUNK = 1 << 13  # positions per block: keeps the temporaries in cache and reuses them
 
 
 def _linear_blocked(g: _Grid, pts: np.ndarray, out: np.ndarray) -> None:
