@@ -81,16 +81,18 @@ def run(
     duration: float = 10.0,
     rate: float = 10.0,
     *,
-    methods: Sequence[str] = METHODS,
+    methods: Sequence[str] | None = None,
     overwrite: bool = False,
     config: str | Path | None = None,
 ) -> DemoResult:
-    """Run each of ``methods`` for ``duration`` s at ``rate`` Hz from the initial map.
+    """Run each of ``methods`` (default: move, then set_position, as grid_map's demo) for
+    ``duration`` s at ``rate`` Hz from the initial map.
 
     ``config``: a grid_map_visualization YAML (e.g. grid_map's move_demo.yaml) whose
     visualizations are logged too, at ``world/map/<name>``.
     """
     visualizations = load_config(config, ["layer"])
+    methods = list(methods) if methods else list(METHODS)
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ConfigError(f"unknown method(s) {', '.join(unknown)}; choose from move, set_position")
@@ -200,11 +202,7 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point."""
 
-    def run_with_defaults(**options: object) -> DemoResult:
-        options["methods"] = options.get("methods") or METHODS
-        return run(**options)  # type: ignore[arg-type]
-
-    return main_for(run_with_defaults, "grid_map's move_demo in Rerun", _arguments, argv)
+    return main_for(run, "grid_map's move_demo in Rerun", _arguments, argv)
 
 
 if __name__ == "__main__":
