@@ -492,3 +492,19 @@ def test_expected_layers_are_checked_at_construction(tmp_path):
     assert len(FilterChain.from_yaml(path, layers=["elevation", "variance"])) == 2
     with pytest.raises(FilterError, match=r"'smooth'.*input layer 'elevation' is not in the map"):
         FilterChain.from_yaml(path, layers=["height"])
+
+
+def test_traversability_example_chain():
+    chain = FilterChain.from_yaml(
+        REPO / "docs" / "examples" / "traversability.yaml", layers=["elevation"]
+    )
+    m = terrain(size=(70, 60), resolution=0.02)
+    out = chain.update(m)
+    trav = out["traversability"]
+    finite = np.isfinite(trav)
+    assert finite.mean() > 0.8
+    assert trav[finite].min() >= 0.0 and trav[finite].max() <= 1.0
+    steps = out["step_height"] >= 0.12
+    assert steps.any() and (~steps).any()
+    np.testing.assert_array_equal(out["step_distance"][steps] <= 0, True)
+    np.testing.assert_array_equal(trav[steps & finite], 0.0)
