@@ -550,7 +550,9 @@ class Replay:
         if opts.static:
             self.base_frame = _strip(opts.base_frame or frames.static_root(sensor))
             self.map_frame = _strip(opts.map_frame or self.base_frame)
-            self._pick(f"--static: the sensor stood still; map in frame {self.map_frame}")
+            self._pick(
+                f"--static: the sensor stood still; map in frame {self.map_frame or '(none)'}"
+            )
         elif pose_topic is not None:
             from gridmap.io.poses import pose_from_message
 
@@ -598,7 +600,10 @@ class Replay:
             self.base_frame = _strip(base)
             self.map_frame = _strip(opts.map_frame or frames.chain(self.base_frame)[-1])
             self._pick(f"poses from TF: {self.base_frame} in {self.map_frame} (no covariance)")
-        self._pick(f"frames: sensor {sensor}, base {self.base_frame}, map {self.map_frame}")
+        self._pick(
+            f"frames: sensor {sensor or '(none)'}, base {self.base_frame or '(none)'}, "
+            f"map {self.map_frame or '(none)'}"
+        )
         if sensor != self.base_frame and self.base_frame not in frames.chain(sensor):
             # Guessing the mount (identity) would turn a camera's view upside down: skip instead.
             self._warn(
@@ -626,7 +631,9 @@ class Replay:
                 sensor = "kinect_nguyen_et_al"
             else:
                 sensor = "velodyne_hdl-32e"
-            self._pick(f"sensor model: {sensor} (from the cloud in frame {self.sensor_frame})")
+            self._pick(
+                f"sensor model: {sensor} (from the cloud in frame {self.sensor_frame or '(none)'})"
+            )
         if sensor is not None:
             if sensor.lower().removesuffix(".yaml") in SENSOR_PRESETS:
                 params = sensor_preset(sensor)
@@ -1051,7 +1058,10 @@ class Replay:
                 if not summary.useful:
                     # Raising inside the stack discards the partial outputs.
                     self._explain_nothing_used(reader, clouds)
-                final = self._fuse(self.last_stamp or 0)
+                if self.last_fuse_stamp == self.last_stamp and summary.fused_map is not None:
+                    final = summary.fused_map  # the last cloud was just fused
+                else:
+                    final = self._fuse(self.last_stamp or 0)
                 summary.final_map = final
                 if self.png_dir is not None:
                     with self._timed("png"):
