@@ -186,6 +186,20 @@ def _size_pair(value: Any, name: str = "buffer_size") -> tuple[int, int]:
     return n0, n1
 
 
+def _int_array(values: Any, name: str = "index") -> np.ndarray:
+    arr = np.asarray(values)
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(f"{name} must be integers, got dtype {arr.dtype}")
+    return arr
+
+
+def _int_points(values: Any, name: str) -> np.ndarray:
+    arr = _int_array(values, name)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (N, 2), got {arr.shape}")
+    return arr
+
+
 def _index_array(i: int, j: int) -> np.ndarray:
     return np.array((i, j), dtype=int)
 
@@ -305,7 +319,19 @@ def get_index_from_position(
 def check_if_position_within_map(
     position: Sequence[float], map_length: Sequence[float], map_position: Sequence[float]
 ) -> bool:
-    """True when ``position`` lies in the map: max edges inside, min edges outside."""
+    """True when ``position`` lies in the map: max edges inside, min edges outside.
+
+    An (N, 2) array of positions gives an (N,) bool array (NaN positions are outside).
+    """
+    if np.ndim(position) == 2:
+        pts = _as_points(position, "position", np.float64)
+        lx, ly = _positive_pair(map_length, "map_length")
+        cx, cy = _float_pair(map_position, "map_position")
+        inside = np.ones(len(pts), dtype=bool)
+        for axis, (length, centre) in enumerate(((lx, cx), (ly, cy))):
+            t = (pts[:, axis] - centre) - 0.5 * length
+            inside &= (t <= 0.0) & (t > -length)
+        return inside
     px, py = _float_pair(position, "position")
     lx, ly = _positive_pair(map_length, "map_length")
     cx, cy = _float_pair(map_position, "map_position")
@@ -341,14 +367,25 @@ def get_position_shift_from_index_shift(
 
 
 def check_if_index_in_range(index: Sequence[int], buffer_size: Sequence[int]) -> bool:
-    """True when 0 ≤ index < buffer_size on both axes."""
+    """True when 0 ≤ index < buffer_size on both axes ((N, 2) indices → (N,) bool)."""
+    if np.ndim(index) == 2:
+        idx = _int_points(index, "index")
+        n0, n1 = _int_pair(buffer_size, "buffer_size")
+        return (idx >= 0).all(axis=1) & (idx[:, 0] < n0) & (idx[:, 1] < n1)
     i, j = _int_pair(index, "index")
     n0, n1 = _int_pair(buffer_size, "buffer_size")
     return 0 <= i < n0 and 0 <= j < n1
 
 
 def bound_index_to_range(index: Any, buffer_size: Any) -> Any:
-    """Clamp an index (int with int size, or pair with pair) to [0, size − 1]."""
+    """Clamp an index (int with int size, or pair with pair) to [0, size − 1].
+
+    Vectorized: an int array with an int size, or (N, 2) indices with a pair.
+    """
+    if np.ndim(index) == 2 or (np.ndim(index) == 1 and np.ndim(buffer_size) == 0):
+        idx = _int_points(index, "index") if np.ndim(index) == 2 else _int_array(index)
+        size = np.asarray(buffer_size if np.ndim(index) == 1 else _int_pair(buffer_size, "size"))
+        return np.clip(idx, 0, size - 1)
     if isinstance(buffer_size, (int, np.integer)):
         i, n = operator.index(index), operator.index(buffer_size)
         return 0 if i < 0 else (n - 1 if i >= n else i)
@@ -361,7 +398,16 @@ def wrap_index_to_range(index: Any, buffer_size: Any) -> Any:
     """Wrap an index (int with int size, or pair with pair) into [0, size).
 
     Unlike some grid_map versions this is correct for negative multiples of the size.
+    Vectorized: an int array with an int size, or (N, 2) indices with a pair.
     """
+    if np.ndim(index) == 2 or (np.ndim(index) == 1 and np.ndim(buffer_size) == 0):
+        idx = _int_points(index, "index") if np.ndim(index) == 2 else _int_array(index)
+        if np.ndim(index) == 1:
+            n = operator.index(buffer_size)
+            if n <= 0:
+                raise ValueError(f"buffer_size must be positive, got {buffer_size!r}")
+            return np.mod(idx, n)
+        return np.mod(idx, np.array(_size_pair(buffer_size)))
     if isinstance(buffer_size, (int, np.integer)):
         n = operator.index(buffer_size)
         if n <= 0:
@@ -575,7 +621,14 @@ def get_buffer_regions_for_submap(
 def get_linear_index_from_index(
     index: Sequence[int], buffer_size: Sequence[int], row_major: bool = False
 ) -> int:
-    """Linear storage index (column-major by default, as Eigen stores matrices)."""
+    """Linear storage index (column-major by default, as Eigen stores matrices).
+
+    (N, 2) indices give an (N,) int array.
+    """
+    if np.ndim(index) == 2:
+        idx = _int_points(index, "index")
+        n0, n1 = _int_pair(buffer_size, "buffer_size")
+        return idx[:, 0] * n1 + idx[:, 1] if row_major else idx[:, 1] * n0 + idx[:, 0]
     i, j = _int_pair(index, "index")
     n0, n1 = _int_pair(buffer_size, "buffer_size")
     return i * n1 + j if row_major else j * n0 + i
@@ -584,7 +637,13 @@ def get_linear_index_from_index(
 def get_index_from_linear_index(
     linear_index: int, buffer_size: Sequence[int], row_major: bool = False
 ) -> np.ndarray:
-    """Index of a linear storage index (column-major by default)."""
+    """Index of a linear storage index (column-major by default); an (N,) array → (N, 2)."""
+    if np.ndim(linear_index) == 1:
+        k = _int_array(linear_index)
+        n0, n1 = _size_pair(buffer_size)
+        if row_major:
+            return np.column_stack(np.divmod(k, n1))
+        return np.column_stack([k % n0, k // n0])
     k = operator.index(linear_index)
     n0, n1 = _size_pair(buffer_size)
     return _index_array(*divmod(k, n1)) if row_major else _index_array(k % n0, k // n0)

@@ -272,3 +272,37 @@ def test_vectorized_nan_positions_are_outside():
 def test_vectorized_indices_out_of_range():
     with pytest.raises(IndexError):
         g.get_positions_from_indices([(3, 0)], L, P, R, N)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 9), st.integers(1, 9), st.integers(0, 10_000))
+def test_vectorized_index_helpers_equal_scalar(n0, n1, seed):
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(-25, 25, (30, 2))
+    size = (n0, n1)
+    assert g.check_if_index_in_range(idx, size).tolist() == [
+        g.check_if_index_in_range(k, size) for k in idx
+    ]
+    assert g.bound_index_to_range(idx, size).tolist() == [
+        g.bound_index_to_range(k, size).tolist() for k in idx
+    ]
+    assert g.wrap_index_to_range(idx, size).tolist() == [
+        g.wrap_index_to_range(k, size).tolist() for k in idx
+    ]
+    assert g.wrap_index_to_range(idx[:, 0], n0).tolist() == [
+        g.wrap_index_to_range(int(k), n0) for k in idx[:, 0]
+    ]
+    assert g.bound_index_to_range(idx[:, 0], n0).tolist() == [
+        g.bound_index_to_range(int(k), n0) for k in idx[:, 0]
+    ]
+    cells = g.wrap_index_to_range(idx, size)
+    for row_major in (False, True):
+        linear = g.get_linear_index_from_index(cells, size, row_major)
+        assert linear.tolist() == [g.get_linear_index_from_index(k, size, row_major) for k in cells]
+        assert np.array_equal(g.get_index_from_linear_index(linear, size, row_major), cells)
+    pts = rng.uniform(-3, 3, (30, 2))
+    pts[0] = (n0 * 0.25, n1 * 0.25)  # the max corner: inside
+    length = (n0 * 0.5, n1 * 0.5)
+    assert g.check_if_position_within_map(pts, length, (0.0, 0.0)).tolist() == [
+        g.check_if_position_within_map(p, length, (0.0, 0.0)) for p in pts
+    ]
