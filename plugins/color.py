@@ -22,6 +22,7 @@ class NormalColorMapFilter(Filter):
     """Colour from a normal vector: x to red, y to green (-1..1), z to blue (0..1 -> 128..255)."""
 
     plugin_names = ("gridMapFilters/NormalColorMapFilter",)
+    writes_colors = True
     parameters = (
         Parameter("input_layers_prefix", "str", doc="reads <prefix>x, y, z", role="input_prefix"),
         Parameter("output_layer", "str", doc="colour layer", role="output"),
@@ -37,6 +38,7 @@ class LightIntensityFilter(Filter):
     """Grey shading max(-n·l, 0) of the normals under a light direction l."""
 
     plugin_names = ("gridMapFilters/LightIntensityFilter",)
+    writes_colors = True
     parameters = (
         Parameter("input_layers_prefix", "str", doc="reads <prefix>x, y, z", role="input_prefix"),
         Parameter("output_layer", "str", doc="colour layer", role="output"),
@@ -62,6 +64,7 @@ class ColorFillFilter(Filter):
     """A constant colour, everywhere or where the mask layer is finite."""
 
     plugin_names = ("gridMapFilters/ColorFillFilter",)
+    writes_colors = True
     parameters = (
         Parameter("red", "float", doc="0..1"),
         Parameter("green", "float", doc="0..1"),
@@ -87,6 +90,7 @@ class ColorMapFilter(Filter):
     """Linear colour map from min/value (min/color) to max/value (max/color), clamped."""
 
     plugin_names = ("gridMapFilters/ColorMapFilter",)
+    writes_colors = True
     parameters = (
         Parameter("input_layer", "str", doc="layer to colour", role="input"),
         Parameter("output_layer", "str", doc="colour layer", role="output"),
@@ -120,6 +124,7 @@ class ColorBlendingFilter(Filter):
     """Blend a foreground colour layer over a background one (normal, hard/soft light)."""
 
     plugin_names = ("gridMapFilters/ColorBlendingFilter",)
+    writes_colors = True
     parameters = (
         Parameter("background_layer", "str", doc="colour layer below", role="input"),
         Parameter("foreground_layer", "str", doc="colour layer on top", role="input"),

@@ -508,3 +508,10 @@ def test_traversability_example_chain():
     assert steps.any() and (~steps).any()
     np.testing.assert_array_equal(out["step_distance"][steps] <= 0, True)
     np.testing.assert_array_equal(trav[steps & finite], 0.0)
+
+
+def test_chain_reports_its_packed_colour_layers():
+    chain = FilterChain.from_yaml(DEMO)
+    assert chain.color_layers() == ["normal_color"]
+    example = FilterChain.from_yaml(REPO / "docs" / "examples" / "traversability.yaml")
+    assert example.color_layers() == ["shading"]

@@ -54,6 +54,8 @@ class Filter:
     plugin_names: ClassVar[tuple[str, ...]] = ()
     #: The declared parameters.
     parameters: ClassVar[tuple[Parameter, ...]] = ()
+    #: True when the output layers hold colours packed as 0xRRGGBB floats (not scalars).
+    writes_colors: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)

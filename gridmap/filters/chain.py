@@ -106,6 +106,15 @@ class FilterChain:
             chain.check_layers(layers)
         return chain
 
+    def color_layers(self) -> list[str]:
+        """Output layers holding packed colours (0xRRGGBB floats), for viewers and exporters
+        that would otherwise show them as numbers."""
+        names: list[str] = []
+        for f in self.filters:
+            if f.writes_colors:
+                names.extend(n for n in f.output_layers() if n not in names)
+        return names
+
     # -------------------------------------------------------------------------------------
     # running
 
