@@ -46,7 +46,11 @@ def _roll_into(target: np.ndarray, source: np.ndarray, shift: tuple[int, int]) -
 
 def _round_half_away(value: float) -> int:
     """C's round(): halves go away from zero (Python's round() goes to even)."""
-    return int(math.copysign(math.floor(abs(value) + 0.5), value))
+    magnitude = abs(value)
+    whole = math.floor(magnitude)
+    if magnitude - whole >= 0.5:  # exact: no rounding in the subtraction
+        whole += 1
+    return int(math.copysign(whole, value))
 
 
 class GridMap:

@@ -765,3 +765,18 @@ def test_empty_vectorized_inputs():
     assert m.get_positions(np.zeros((0, 2), dtype=int)).shape == (0, 2)
     for method in ("nearest", "linear", "cubic"):
         assert m.at_positions("a", np.zeros((0, 2)), method).shape == (0,)
+
+
+@pytest.mark.parametrize(
+    ("cells", "expected"),
+    [(0.49999999999999994, None), (0.5, 1), (1.5, 2), (2.5, 3), (4.5, 5), (3.4999999999999996, 3)],
+)
+def test_set_geometry_rounding_like_c_round(cells, expected):
+    # C's round(): halves away from zero, and 0.5 − ulp stays below (x + 0.5 would round up).
+    m = GridMap(["a"])
+    if expected is None:
+        with pytest.raises(ValueError, match="length"):
+            m.set_geometry((cells, 1.0), 1.0)
+        return
+    m.set_geometry((cells, 1.0), 1.0)
+    assert m.size[0] == expected
