@@ -14,6 +14,7 @@ import pytest
 from click.testing import CliRunner
 from PIL import Image
 from rosbags.highlevel import AnyReader
+from scipy.ndimage import maximum_filter, minimum_filter
 
 from gridmap_cli.main import cli
 
@@ -182,17 +183,31 @@ def test_fused_map_matches_ground_truth(replayed):
     tj = np.floor((top_y - final["y"][observed]) / r).astype(int)
     inside = (ti >= 0) & (ti < truth["size"][0]) & (tj >= 0) & (tj < truth["size"][1])
     assert inside.mean() > 0.99
-    error = elevation[observed][inside] - truth["layers"]["elevation"][ti[inside], tj[inside]]
+    truth_z = truth["layers"]["elevation"]
+    error = elevation[observed][inside] - truth_z[ti[inside], tj[inside]]
     rmse = float(np.sqrt(np.mean(error**2)))
     median = float(np.median(np.abs(error)))
+    # Cells within 6 cm of a vertical edge (risers, the gap's walls) hold mixed heights; find
+    # them from the truth itself: the height varies by more than 5 cm in a 13 cm window.
+    spread = maximum_filter(truth_z, size=7) - minimum_filter(truth_z, size=7)
+    smooth = spread[ti[inside], tj[inside]] < 0.05
+    rmse_smooth = float(np.sqrt(np.mean(error[smooth] ** 2)))
+    lower = final["layers"]["lower_bound"][observed][inside]
+    upper = final["layers"]["upper_bound"][observed][inside]
+    z = truth_z[ti[inside], tj[inside]]
+    within = float(np.mean((z >= lower - 1e-6) & (z <= upper + 1e-6)))
     print(
-        f"{replayed['kind']}: RMSE {rmse:.4f} m, median |error| {median:.4f} m "
-        f"over {error.size} observed cells"
+        f"{replayed['kind']}: RMSE {rmse:.4f} m (median |error| {median:.4f} m) over "
+        f"{error.size} observed cells; away from edges RMSE {rmse_smooth:.4f} m over "
+        f"{int(smooth.sum())} cells; truth inside [lower, upper] for {100 * within:.1f} %"
     )
-    # Step edges, the gap's walls and the estimator's drift make up the tail of the errors;
-    # the bulk of the cells must be within a few millimetres to centimetres.
+    # Step edges, the gap's walls and the estimator's drift make up the tail of the errors.
     assert median < 0.015
     assert rmse < 0.05
+    assert smooth.mean() > 0.8
+    assert rmse_smooth < 0.015
+    # The bounds are the 1 % / 99 % quantiles: about 98 % of the cells should hold the truth.
+    assert within > 0.9
 
 
 def test_rrd_holds_maps_clouds_poses_and_stats(replayed):
