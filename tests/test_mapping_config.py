@@ -163,3 +163,52 @@ def test_round_trip_through_flat_dict():
     cfg = MappingConfig(resolution=0.02, sensor_processor={"type": "laser", "min_radius": 0.02})
     again = MappingConfig.from_dict(cfg.to_dict())
     assert again == cfg
+
+
+def test_elevation_mapping_demo_files_load_unchanged(tmp_path):
+    """Files as shipped with elevation_mapping_demos (incl. legacy names) are accepted."""
+    robot = tmp_path / "simple_demo_robot.yaml"
+    robot.write_text(
+        "input_sources:\n  ground_truth_cloud:\n    type: pointcloud\n    topic: /points\n"
+        "    queue_size: 1\n    publish_on_update: true\n    sensor_processor:\n"
+        '      type: perfect\nmap_frame_id: "map"\nrobot_base_frame_id: "base"\n'
+        'robot_pose_with_covariance_topic: ""\nrobot_pose_cache_size: 200\n'
+        'track_point_frame_id: "base"\ntrack_point_x: 0.0\ntrack_point_y: 0.0\n'
+        "track_point_z: 0.0\n"
+    )
+    demo_map = tmp_path / "simple_demo_map.yaml"
+    demo_map.write_text(
+        "length_in_x: 4.5\nlength_in_y: 4.5\nposition_x: 0.0\nposition_y: 0.0\n"
+        "resolution: 0.01\nmin_variance: 0.000009\nmax_variance: 0.01\n"
+        "mahalanobis_distance_threshold: 8.5\nmulti_height_noise: 0.0000009\n"
+        "surface_normal_estimation_radius: 0.015\nsurface_normal_positive_axis: z\n"
+    )
+    pipeline = tmp_path / "postprocessor_pipeline.yaml"
+    pipeline.write_text(
+        "postprocessor_pipeline:\n  - name: inpaint\n    type: gridMapCv/InpaintFilter\n"
+        "    params:\n      input_layer: elevation\n      output_layer: elevation_inpainted\n"
+        "      radius: 0.05\n"
+    )
+    kinect = tmp_path / "kinect.yaml"
+    kinect.write_text("sensor_processor/type: Kinect\nsensor_processor/normal_factor_a: 0.0012\n")
+    cfg = MappingConfig.from_yaml(robot, demo_map, pipeline, kinect)
+    assert cfg.mahalanobis_distance_threshold == 8.5
+    assert cfg.input_sources[0].sensor_processor.type == "perfect"
+    assert cfg.postprocessor_pipeline[0]["type"] == "gridMapCv/InpaintFilter"
+    assert cfg.sensor_processor.type == "structured_light"  # the old Kinect processor
+    assert set(cfg.ignored_parameters) == {
+        "surface_normal_estimation_radius",
+        "surface_normal_positive_axis",
+    }
+
+
+def test_pipeline_under_a_custom_name():
+    cfg = MappingConfig.from_dict(
+        {
+            "postprocessor_pipeline_name": "my_chain",
+            "my_chain": {"filter1": {"name": "a", "type": "gridMapFilters/MeanInRadiusFilter"}},
+        }
+    )
+    assert cfg.postprocessor_pipeline == {
+        "filter1": {"name": "a", "type": "gridMapFilters/MeanInRadiusFilter"}
+    }

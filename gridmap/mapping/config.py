@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -22,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from gridmap.errors import ConfigError
+
+logger = logging.getLogger(__name__)
 
 SENSOR_TYPES = ("structured_light", "laser", "stereo", "perfect")
 
@@ -159,6 +162,8 @@ class MappingConfig:
     # gridmap extensions
     compute_fused_variance: bool = False
     max_map_memory_bytes: int = 2 * 1024**3
+    # parameters of older elevation_mapping versions that are accepted and not used
+    ignored_parameters: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.sensor_processor, Mapping):
@@ -286,6 +291,8 @@ class MappingConfig:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            if f.name == "ignored_parameters":
+                continue
             if f.name in ("sensor_processor", "robot_motion_map_update"):
                 for key, sub in dataclasses.asdict(value).items():
                     out[f"{f.name}/{key}"] = sub
@@ -310,6 +317,21 @@ class MappingConfig:
 # helpers
 
 _DICT_VALUED = ("input_sources", "postprocessor_pipeline")
+
+# Names found in elevation_mapping's own (older) configuration files that the current code no
+# longer reads; accepted so that those files work unchanged, reported in ignored_parameters.
+LEGACY_IGNORED = frozenset(
+    {
+        "surface_normal_estimation_radius",
+        "surface_normal_positive_axis",
+        "use_sim_time",
+        "sensor_processor/factor_a",
+        "sensor_processor/factor_b",
+        "sensor_processor/factor_c",
+    }
+)
+# Sensor processor types of older versions and the model they are now.
+SENSOR_TYPE_ALIASES = {"kinect": "structured_light", "primesense": "structured_light"}
 
 
 def _unwrap_ros_parameters(data: Mapping[str, Any]) -> Mapping[str, Any]:
@@ -342,6 +364,20 @@ def _flatten(data: Mapping[str, Any], source: str, prefix: str = "") -> dict[str
     return out
 
 
+def _unflatten(flat: Mapping[str, Any], root: str) -> Any:
+    """Rebuild the nested value stored under ``root`` from flat ``root/a/b`` keys."""
+    if root in flat and len(flat) == 1:
+        return flat[root]
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        parts = key[len(root) + 1 :].split("/")
+        node = out
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return out
+
+
 def _known_names(cls: type) -> list[str]:
     names = []
     for f in dataclasses.fields(cls):
@@ -353,7 +389,7 @@ def _known_names(cls: type) -> list[str]:
             names += [
                 f"robot_motion_map_update/{g.name}" for g in dataclasses.fields(MotionUpdateConfig)
             ]
-        elif f.name != "name" or cls is not InputSource:
+        elif f.name != "ignored_parameters" and (f.name != "name" or cls is not InputSource):
             names.append(f.name)
     return names
 
@@ -412,8 +448,29 @@ def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
         "sensor_processor": SensorProcessorConfig,
         "robot_motion_map_update": MotionUpdateConfig,
     }
-    for name, value in flat.items():
+    ignored: dict[str, Any] = {}
+    pipeline_name = flat.get("postprocessor_pipeline_name")
+    if cls is MappingConfig and isinstance(pipeline_name, str) and pipeline_name:
+        # the filter chain lives under the key named by postprocessor_pipeline_name
+        chain = {
+            k: v for k, v in flat.items() if k == pipeline_name or k.startswith(pipeline_name + "/")
+        }
+        if chain and pipeline_name != "postprocessor_pipeline":
+            for key in chain:
+                del flat[key]
+            flat["postprocessor_pipeline"] = _unflatten(chain, pipeline_name)
+    for name, raw_value in flat.items():
+        value = raw_value
         head, _, tail = name.partition("/")
+        if cls is MappingConfig and name in LEGACY_IGNORED:
+            ignored[name] = value
+            logger.warning("%s: parameter %s is not used by the mapper (ignored)", source, name)
+            continue
+        if cls is MappingConfig and name == "sensor_processor/type" and isinstance(value, str):
+            alias = SENSOR_TYPE_ALIASES.get(value.lower())
+            if alias is not None:
+                logger.warning("%s: sensor_processor/type %s is now %s", source, value, alias)
+                value = alias
         if cls is MappingConfig and head in nested and tail:
             sub_fields = {f.name: f for f in dataclasses.fields(sub_classes[head])}
             if tail not in sub_fields:
@@ -424,7 +481,7 @@ def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
             if tail == "type" and not isinstance(value, str):
                 raise ConfigError(f"{source + ': ' if source else ''}{name} must be a string")
             continue
-        if name not in defaults or name in sub_classes:
+        if name not in defaults or name in sub_classes or name == "ignored_parameters":
             raise _unknown(name, valid, source)
         fld = defaults[name]
         if name == "input_sources":
@@ -440,7 +497,9 @@ def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
             for head, values in nested.items():
                 if values:
                     kwargs[head] = sub_classes[head](**values)
-            return cls(**kwargs)
+            cfg = cls(**kwargs)
+            cfg.ignored_parameters.update(ignored)
+            return cfg
         return cls(**kwargs)
     except ConfigError as error:
         if source and not str(error).startswith(source):
