@@ -456,41 +456,44 @@ class Expression:
         ``dtype`` is the arithmetic precision; the filters use float32 like grid_map (EigenLab
         on ``Eigen::MatrixXf``).
         """
-        self._dtype = np.dtype(dtype)
         with np.errstate(all="ignore"):
-            return self._eval(self._tree, variables)
+            return self._eval(self._tree, variables, np.dtype(dtype))
 
-    def _eval(self, node: tuple, variables: Mapping[str, Any]) -> np.ndarray:
+    def _eval(self, node: tuple, variables: Mapping[str, Any], dtype: np.dtype) -> np.ndarray:
         kind = node[0]
         if kind == "num":
-            return _scalar(node[1]).astype(self._dtype)
+            return _scalar(node[1]).astype(dtype)
         if kind == "var":
             name = node[1]
             if name in variables:
-                value = np.asarray(variables[name], dtype=self._dtype)
+                value = np.asarray(variables[name], dtype=dtype)
                 return (
                     value
                     if value.ndim >= 2
                     else value.reshape(value.shape + (1,) * (2 - value.ndim))
                 )
             if name in CONSTANTS:
-                return _scalar(CONSTANTS[name]).astype(self._dtype)
+                return _scalar(CONSTANTS[name]).astype(dtype)
             hint = close_matches(name, list(variables))
             did_you_mean = f"; did you mean {hint[0]!r}?" if hint else ""
             raise ExpressionError(
                 f"unknown variable {name!r}{did_you_mean} (layers: {', '.join(variables)})"
             )
         if kind == "neg":
-            return -self._eval(node[1], variables)
+            return -self._eval(node[1], variables, dtype)
         if kind == "bin":
-            return _binary(node[1], self._eval(node[2], variables), self._eval(node[3], variables))
+            return _binary(
+                node[1],
+                self._eval(node[2], variables, dtype),
+                self._eval(node[3], variables, dtype),
+            )
         if kind == "call":
-            args = [self._eval(arg, variables) for arg in node[2]]
+            args = [self._eval(arg, variables, dtype) for arg in node[2]]
             return FUNCTIONS[node[1]][2](*args)
         # matrix literal: each row concatenates its blocks horizontally, rows stack vertically
         rows = []
         for row in node[1]:
-            blocks = [self._eval(element, variables) for element in row]
+            blocks = [self._eval(element, variables, dtype) for element in row]
             rows.append(_concatenate(blocks, axis=-1))
         return _concatenate(rows, axis=-2)
 
