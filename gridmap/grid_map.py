@@ -313,9 +313,6 @@ class GridMap:
     def __iter__(self) -> Iterator[str]:
         return iter(list(self._data))
 
-    def __len__(self) -> int:
-        return len(self._data)
-
     def __repr__(self) -> str:
         return (
             f"GridMap(layers={self.layers}, size={self._size}, resolution={self._resolution}, "
@@ -381,13 +378,7 @@ class GridMap:
 
         With no layers to check the cell is not valid, as in grid_map.
         """
-        names = (
-            self._basic_layers
-            if layers is None
-            else [layers]
-            if isinstance(layers, str)
-            else layers
-        )
+        names = self._layer_names(layers)
         if not names:
             return False
         ij = self._buffer_index(index)
@@ -395,13 +386,7 @@ class GridMap:
 
     def valid_mask(self, layers: str | Sequence[str] | None = None) -> np.ndarray:
         """Vectorized ``is_valid`` for every cell: bool array of shape ``size`` (buffer order)."""
-        names = (
-            self._basic_layers
-            if layers is None
-            else [layers]
-            if isinstance(layers, str)
-            else layers
-        )
+        names = self._layer_names(layers)
         if not names:
             return np.zeros(self._size, dtype=bool)
         mask = np.isfinite(self.get(names[0]))
