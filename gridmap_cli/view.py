@@ -9,7 +9,9 @@ messages' header stamps on the ``log_time`` timeline.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 import click
 
@@ -18,6 +20,7 @@ from gridmap.errors import ConfigError, LogReadError, MessageConversionError, Ou
 logger = logging.getLogger(__name__)
 
 GRID_MAP_MSGTYPE = "grid_map_msgs/msg/GridMap"
+T = TypeVar("T")
 
 
 def entity_for_topic(topic: str) -> str:
@@ -46,6 +49,20 @@ def _pick_topic(reader: object, topic: str | None, config_topic: str | None, log
     return topics[0]
 
 
+def _numbered(items: Iterable[T]) -> Iterator[tuple[int, T, bool]]:
+    """(index, item, is_last) for a stream, looking one item ahead."""
+    iterator = iter(items)
+    try:
+        current = next(iterator)
+    except StopIteration:
+        return
+    index = 0
+    for following in iterator:
+        yield index, current, False
+        current, index = following, index + 1
+    yield index, current, True
+
+
 @click.command(short_help="GridMap messages of LOG into a Rerun recording.")
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option(
@@ -69,6 +86,13 @@ def _pick_topic(reader: object, topic: str | None, config_topic: str | None, log
     help="Layer for the default height-field mesh (without --config).",
 )
 @click.option("--images/--no-images", default=True, show_default=True, help="Layers as 2-D images.")
+@click.option(
+    "--every",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Record every N-th message (the last one always).",
+)
 @click.option("--overwrite", is_flag=True, help="Replace an existing recording.")
 def view(
     *,
@@ -78,6 +102,7 @@ def view(
     topic: str | None,
     height_layer: str,
     images: bool,
+    every: int,
     overwrite: bool,
 ) -> None:
     """Turn the GridMap messages in LOG into a Rerun recording (grid_map_visualization types)."""
@@ -111,7 +136,9 @@ def view(
         count = skipped = 0
         rec = None
         try:
-            for message in reader.messages(chosen):
+            for number, message, is_last in _numbered(reader.messages(chosen)):
+                if number % every and not is_last:
+                    continue
                 try:
                     grid_map = message_to_grid_map(message.msg, source=f"{log} {chosen}")
                 except MessageConversionError as error:
@@ -133,11 +160,22 @@ def view(
                     for layer in grid_map.layers:
                         log_layer_image(rec, layer_entity(entity, layer), grid_map, layer)
                 count += 1
+        except LogReadError as error:
+            if rec is None:
+                raise
+            # a corrupt message mid-log: keep what was read before it
+            logger.warning("stopped reading %s: %s", log, error)
+            click.echo(f"warning: stopped at a broken message: {error}", err=True)
         except ConfigError as error:
             if rec is not None:
                 close_recording(rec)
                 rrd.with_suffix(".rrd.part").unlink(missing_ok=True)
             raise ConfigError(f"{config_path or 'default view'}: {error}") from None
+        except BaseException:
+            if rec is not None:
+                close_recording(rec)
+                rrd.with_suffix(".rrd.part").unlink(missing_ok=True)
+            raise
         if rec is None:
             raise LogReadError(
                 f"{log}: none of the {skipped} GridMap messages on {chosen} could be read"

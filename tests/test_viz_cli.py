@@ -154,3 +154,37 @@ def test_view_missing_log(tmp_path):
     result = run("view", str(tmp_path / "none.bag"), "--rrd", str(tmp_path / "v.rrd"))
     assert result.exit_code == 1
     assert "none.bag" in result.output
+
+
+def test_view_of_a_moving_map_in_a_ros2_bag_every_other_message(tmp_path):
+    from gridmap.demos.simple import elevation, make_map
+    from gridmap.io.writer import BagWriter
+
+    bag = tmp_path / "maps.mcap"
+    stamps = [1_700_000_000_000_000_000 + k * 100_000_000 for k in range(5)]
+    with BagWriter(bag) as writer:
+        m = make_map()
+        for k, stamp in enumerate(stamps):
+            m.move((0.07 * k, -0.05 * k))  # wraps the circular buffer
+            x, y = m.cell_positions()
+            m["elevation"][...] = elevation(x, y, 0.1 * k)
+            m.timestamp = stamp
+            writer.write_grid_map("/grid_map", m, stamp)
+    out = tmp_path / "view.rrd"
+    result = run("view", str(bag), "--rrd", str(out), "--every", "2", "--no-images")
+    assert result.exit_code == 0, result.output
+    assert "3 GridMap message(s)" in result.output
+    contents = RecordingContents(out)
+    times = contents.times("/world/grid_map/height_field", "Mesh3D:vertex_positions", "log_time")
+    assert times == [stamps[0], stamps[2], stamps[4]]
+    for k, batch in zip(
+        (0, 2, 4),
+        contents.values("/world/grid_map/height_field", "Mesh3D:vertex_positions"),
+        strict=True,
+    ):
+        vertices = np.asarray(batch)
+        assert len(vertices) == 40 * 67
+        np.testing.assert_allclose(
+            vertices[:, 2], elevation(vertices[:, 0], vertices[:, 1], 0.1 * k), atol=1e-6
+        )
+    assert not any(e.startswith("/world/grid_map/layers") for e in contents.entities)

@@ -217,3 +217,28 @@ def test_replay_blueprint_views_as_stored_in_the_recording(tmp_path):
     assert views["point counts"]["class"] == views["timings (ms)"]["class"] == "TimeSeries"
     assert "+ stats/points_in" in views["point counts"]["contents"]
     assert "- stats/points_in" in views["timings (ms)"]["contents"]
+
+
+def test_point_cloud_colour_forms(tmp_path):
+    from gridmap.viz.colormaps import pack_rgb
+
+    xyz = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    rgb = np.array([[255, 0, 0], [0, 128, 0], [1, 2, 3]], dtype=np.uint8)
+
+    def log(rec):
+        set_time(rec, STAMP)
+        log_point_cloud(rec, "world/floats", xyz, rgb / 255.0)
+        log_point_cloud(rec, "world/packed", xyz, pack_rgb(rgb))
+        log_point_cloud(
+            rec, "world/rgba", xyz, np.concatenate([rgb, np.full((3, 1), 9, np.uint8)], 1)
+        )
+
+    contents = record(tmp_path, log)
+    expected = [(int(r) << 24) | (int(g) << 16) | (int(b) << 8) | 255 for r, g, b in rgb]
+    assert contents.values("world/floats", "Points3D:colors")[-1] == expected
+    assert contents.values("world/packed", "Points3D:colors")[-1] == expected
+    assert contents.values("world/rgba", "Points3D:colors")[-1] == [c - 255 + 9 for c in expected]
+    rec = new_recording("test", tmp_path / "bad.rrd")
+    with pytest.raises(ValueError, match=r"\(N, 3\) or \(N, 4\)"):
+        log_point_cloud(rec, "world/bad", xyz, np.zeros((3, 2)))
+    close_recording(rec)
