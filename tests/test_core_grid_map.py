@@ -780,3 +780,59 @@ def test_set_geometry_rounding_like_c_round(cells, expected):
         return
     m.set_geometry((cells, 1.0), 1.0)
     assert m.size[0] == expected
+
+
+def _reference_add_data_from(m, other, extend, overwrite, copy_all, layers):  # noqa: PLR0917
+    """grid_map's addDataFrom loop, cell by cell, through the scalar API."""
+    m = m.copy()
+    names = other.layers if copy_all else list(layers)
+    if extend:
+        m.extend_to_include(other)
+    for name in names:
+        if name not in m:
+            m.add(name)
+    n0, n1 = m.size
+    for j in range(n1):
+        for i in range(n0):
+            if m.is_valid((i, j)) and not overwrite:
+                continue
+            p = m.get_position((i, j))
+            if not other.is_inside(p):
+                continue
+            k = other.get_index(p)
+            for name in names:
+                if other.is_valid(k, name):
+                    m[name][i, j] = other.at(name, k)
+    return m
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.tuples(st.integers(1, 7), st.integers(1, 7), st.integers(-6, 6), st.integers(-6, 6)),
+    st.tuples(st.integers(1, 7), st.integers(1, 7), st.integers(-6, 6), st.integers(-6, 6)),
+    st.booleans(),
+    st.booleans(),
+    st.booleans(),
+    st.integers(0, 1000),
+)
+def test_add_data_from_matches_reference(a, b, extend, overwrite, copy_all, seed):  # noqa: PLR0917
+    rng = np.random.default_rng(seed)
+    r = 0.25
+    m = GridMap(["h", "c"])
+    m.set_geometry((a[0] * r, a[1] * r), r, (a[2] * 0.125, a[3] * 0.125))
+    m.set_start_index((seed % a[0], (seed // 7) % a[1]))
+    other = GridMap(["h", "d"])
+    other.set_geometry((b[0] * r, b[1] * r), r, (b[2] * 0.125, b[3] * 0.125))
+    for g_map in (m, other):
+        for name in g_map.layers:
+            g_map[name][:] = rng.normal(size=tuple(g_map.size))
+            g_map[name][rng.random(tuple(g_map.size)) < 0.3] = np.nan
+    m.set_basic_layers(["h"])
+    expected = _reference_add_data_from(m, other, extend, overwrite, copy_all, ["h"])
+    got = m.copy()
+    assert got.add_data_from(other, extend, overwrite, copy_all, ["h"])
+    assert got.layers == expected.layers
+    assert got.size.tolist() == expected.size.tolist()
+    assert got.position.tolist() == expected.position.tolist()
+    for name in got.layers:
+        assert np.array_equal(got[name], expected[name], equal_nan=True), name
