@@ -229,15 +229,24 @@ def test_fuse_submap():
 
 
 def test_cell_indices_match_the_core_on_a_moved_map():
-    mapper = ElevationMapper(_cfg(length_in_x=1.3, length_in_y=0.9, resolution=0.05))
-    m = mapper.raw_map
-    m.move((0.37, -0.52))
-    rng = np.random.default_rng(6)
-    pts = rng.uniform(-1.5, 1.5, (5000, 2)).astype(np.float32)
-    # cell edges exactly
-    edges = (m.position + 0.5 * m.length - m.resolution * np.arange(3)[:, None]).astype(np.float32)
-    pts = np.concatenate([pts, edges])
-    flat, inside = mapper._cell_indices(pts[:, 0], pts[:, 1])
-    idx, ok = m.get_indices(pts.astype(np.float64))
-    assert np.array_equal(inside, ok)
-    assert np.array_equal(flat[inside], idx[ok, 0] * int(m.size[1]) + idx[ok, 1])
+    for position, spread in (((0.37, -0.52), 1.5), ((812.3, -97.1), 1.5)):
+        mapper = ElevationMapper(_cfg(length_in_x=1.3, length_in_y=0.9, resolution=0.05))
+        m = mapper.raw_map
+        m.move(position)
+        rng = np.random.default_rng(6)
+        pts = (rng.uniform(-spread, spread, (5000, 2)) + m.position).astype(np.float32)
+        # every cell edge (and its float32 neighbours) along both axes
+        k = np.arange(int(m.size.max()) + 2)[:, None]
+        edges = (m.position + 0.5 * m.length - m.resolution * k).astype(np.float32)
+        near = np.concatenate(
+            [
+                edges,
+                np.nextafter(edges, np.float32(np.inf)),
+                np.nextafter(edges, np.float32(-np.inf)),
+            ]
+        )
+        pts = np.concatenate([pts, near, near[:, ::-1]])
+        flat, inside = mapper._cell_indices(pts[:, 0].copy(), pts[:, 1].copy())
+        idx, ok = m.get_indices(pts.astype(np.float64))
+        assert np.array_equal(inside, ok)
+        assert np.array_equal(flat[inside], idx[ok, 0] * int(m.size[1]) + idx[ok, 1])

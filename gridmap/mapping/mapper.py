@@ -147,7 +147,12 @@ class ElevationMapper:
         return (int(stamp) - self.initial_stamp) * 1e-9
 
     def _cell_indices(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Flat buffer cell index and inside mask of map-frame x, y (the core's arithmetic)."""
+        """Flat buffer cell index and inside mask of map-frame x, y (float32 arrays).
+
+        Gives exactly the core's result (``GridMap.get_indices``): the index is computed in
+        float32 and recomputed with the core's float64 arithmetic for the few points that lie
+        within float32 rounding of a cell edge.
+        """
         m = self._raw
         r = m.resolution
         n0, n1 = (int(v) for v in m.size)
@@ -158,18 +163,23 @@ class ElevationMapper:
             (x, m.length[0], m.position[0], n0, s0),
             (y, m.length[1], m.position[1], n1, s1),
         ):
-            p = coord.astype(np.float64)
-            t = p - centre
-            t -= 0.5 * length
-            inside &= t <= 0.0
-            inside &= t > -length
-            np.subtract(p, 0.5 * length, out=t)
-            t -= centre
-            t /= -r
-            with np.errstate(invalid="ignore"):
-                idx = t.astype(np.int64)
-            # inside points truncate to 0 … n; only the far edge needs the clamp (as the core)
-            np.minimum(idx, n - 1, out=idx)
+            top = centre + 0.5 * length
+            reach = float(np.abs(coord).max(initial=0.0)) if len(coord) else 0.0
+            tol = (abs(top) + reach) * 4e-7 / r + 1e-4  # float32 error in cells, with margin
+            if tol < 0.05 and np.isfinite(reach):
+                f = np.float32(top) - coord
+                f *= np.float32(1.0 / r)
+                fl = np.floor(f)
+                frac = f - fl
+                unsure = (frac < tol) | (frac > 1.0 - tol)
+                idx = fl.astype(np.int64)
+                ok = (idx >= 0) & (idx < n)
+                if unsure.any():
+                    which = np.flatnonzero(unsure)
+                    idx[which], ok[which] = _exact_index(coord[which], length, centre, r, n)
+            else:
+                idx, ok = _exact_index(coord, length, centre, r, n)
+            inside &= ok
             if s:
                 idx += s
                 idx[idx >= n] -= n
@@ -590,6 +600,23 @@ class ElevationMapper:
 
 # ------------------------------------------------------------------------------------------
 # helpers
+
+
+def _exact_index(
+    coord: np.ndarray, length: float, centre: float, r: float, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index along one axis and inside mask with the core's float64 order of operations."""
+    p = coord.astype(np.float64)
+    t = p - centre
+    t -= 0.5 * length
+    ok = (t <= 0.0) & (t > -length)
+    np.subtract(p, 0.5 * length, out=t)
+    t -= centre
+    t /= -r
+    with np.errstate(invalid="ignore"):
+        idx = t.astype(np.int64)
+    np.minimum(idx, n - 1, out=idx)  # inside points truncate to 0 … n (as the core)
+    return idx, ok
 
 
 def _transform_points(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
