@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import re
 from collections.abc import Iterator, Sequence
@@ -144,6 +145,8 @@ class _Exporter:
         self.bag = None
         self.maps: list[Any] = []
         self.png_files: dict[int | None, dict[str, Path]] = {}
+        self.created: list[Path] = []  # PNG files and folders this run made, newest last
+        stack.push(self._exit)  # runs after the bag is closed, and sees its errors too
         if outputs.bag is not None:
             from gridmap.io.typestore import get_typestore
             from gridmap.io.writer import BagWriter, ros_version_for_path
@@ -170,6 +173,30 @@ class _Exporter:
             self.png_files[index] = _png_paths(self.out.png, layers, index)
             for path in self.png_files[index].values():
                 check_output(path, self.out.overwrite)
+        self._make_folder(self.out.png)
+
+    def _make_folder(self, folder: Path) -> None:
+        missing = [p for p in (folder, *folder.parents) if not p.exists()]
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            blocker = next((p for p in folder.parents if p.exists() and not p.is_dir()), None)
+            reason = f"{blocker} is not a folder" if blocker else error.strerror or str(error)
+            raise OutputError(f"{folder}: cannot create the PNG folder ({reason})") from None
+        self.created.extend(reversed(missing))
+
+    def _exit(self, exc_type: type[BaseException] | None, *_: object) -> bool:
+        # a failed export leaves no PNGs behind; an interrupted one keeps its complete files
+        if exc_type is not None and not issubclass(exc_type, KeyboardInterrupt):
+            self.rollback()
+        return False
+
+    def rollback(self) -> None:
+        """Remove the PNG files and folders this run created (after a failure)."""
+        for path in reversed(self.created):
+            with contextlib.suppress(OSError):
+                path.rmdir() if path.is_dir() else path.unlink()
+        self.created = []
 
     def export(self, grid_map: Any, log_time: int, index: int | None) -> None:
         from gridmap.io.conversions import to_foxglove_grid, to_occupancy_grid, to_point_cloud
@@ -177,8 +204,8 @@ class _Exporter:
         from gridmap.io.images import save_layer_png
 
         if self.out.png is not None:
-            self.out.png.mkdir(parents=True, exist_ok=True)
             for layer, path in self.png_files[index].items():
+                existed = path.exists()
                 save_layer_png(
                     grid_map,
                     layer,
@@ -189,6 +216,8 @@ class _Exporter:
                     colormap=self.out.colormap,
                     overwrite=self.out.overwrite,
                 )
+                if not existed:
+                    self.created.append(path)
                 self._count("png")
         if self.bag is not None:
             store = self.bag.typestore

@@ -271,3 +271,32 @@ def test_filters_hook(multi_log: Path, tmp_path: Path) -> None:
     assert (
         result.exit_code == 1 and "chain.yaml" in result.output and "Traceback" not in result.output
     )
+
+
+def test_png_folder_that_cannot_be_made_is_one_line(multi_log: Path, tmp_path: Path) -> None:
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("not a folder")
+    result = _run(multi_log, "--topic", "/b", "--png", blocker / "sub" / "png")
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert result.output.strip() == (
+        f"Error: {blocker / 'sub' / 'png'}: cannot create the PNG folder "
+        f"({blocker} is not a folder)"
+    )
+
+
+def test_failed_export_removes_the_pngs_it_wrote(tmp_path: Path) -> None:
+    log = tmp_path / "log.mcap"
+    with BagWriter(log) as bag:
+        bag.write("/a", 10**9, grid_map_to_message(_map(0), bag.typestore))
+        broken = grid_map_to_message(_map(1), bag.typestore)
+        broken.data[0].data = broken.data[0].data[:-1]  # 23 values for 24 cells
+        bag.write("/a", 2 * 10**9, broken)
+    kept = tmp_path / "out" / "keep.txt"
+    kept.parent.mkdir()
+    kept.write_text("user file")
+    result = _run(log, "--all", "--png", tmp_path / "out" / "png", "--bag", tmp_path / "o.bag")
+    assert result.exit_code == 1 and "message 1" in result.output
+    # message 0's PNGs were written before message 1 failed; they are gone again, as is the
+    # folder the run created; what was there before stays
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.mcap", "out"]
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["keep.txt"]
