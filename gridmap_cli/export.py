@@ -50,7 +50,10 @@ class _Outputs:
     written: dict[str, int] = field(default_factory=dict)
 
 
-def _parse_selection(index: int | None, every: bool, span: str | None, count: int) -> _Selection:
+def _parse_selection(
+    index: int | None, every: bool, span: str | None, count: int, source: str = ""
+) -> _Selection:
+    """The selected message indices; ``source`` (log and topic) names where they are missing."""
     if (index is not None) + bool(every) + (span is not None) > 1:
         raise click.UsageError("give only one of --index, --all and --range")
     if every:
@@ -63,14 +66,22 @@ def _parse_selection(index: int | None, every: bool, span: str | None, count: in
         stop = int(match[2]) if match[2] else None
         indices = list(range(count))[slice(start, stop)]
         if not indices:
-            raise click.UsageError(f"--range {span} selects none of the {count} messages")
+            raise ConfigError(
+                f"{source}: --range {span} selects nothing: the topic has {_messages(count)} "
+                f"(0..{count - 1})"
+            )
         return _Selection(indices, f"range {span}")
     position = -1 if index is None else index
     if not -count <= position < count:
-        raise click.UsageError(
-            f"--index {position} is outside the {count} messages (0..{count - 1})"
+        raise ConfigError(
+            f"{source}: --index {position} is out of range: the topic has {_messages(count)} "
+            f"(use 0..{count - 1}, or -{count}..-1 from the end)"
         )
     return _Selection([position % count], f"index {position}")
+
+
+def _messages(count: int) -> str:
+    return "1 message" if count == 1 else f"{count} messages"
 
 
 def _safe_name(layer: str) -> str:
@@ -296,7 +307,9 @@ def _export_log(
         count = reader.topics[topic].count
         if count == 0:
             raise LogReadError(f"{reader.name}: topic {topic} has no messages")
-        selection = _parse_selection(options["index"], options["every"], options["span"], count)
+        selection = _parse_selection(
+            options["index"], options["every"], options["span"], count, f"{reader.name} {topic}"
+        )
         _check_outputs_free(outputs)
         with ExitStack() as stack:
             exporter = _Exporter(outputs, options["out_topic"] or topic, stack)

@@ -137,7 +137,22 @@ def test_topic_choice_and_selection(multi_log: Path, tmp_path: Path) -> None:
     assert stamp == 3 * 10**9 and msg.info.header.stamp.sec == 3  # ROS 1 layout
 
     result = _run(multi_log, "--topic", "/a", "--index", "5", "--npz", tmp_path / "y.npz")
-    assert result.exit_code != 0 and "--index 5 is outside the 3 messages" in result.output
+    assert result.exit_code == 1 and result.output.strip() == (
+        f"Error: {multi_log} /a: --index 5 is out of range: the topic has 3 messages "
+        "(use 0..2, or -3..-1 from the end)"
+    )
+    result = _run(multi_log, "--topic", "/a", "--index", "-4", "--npz", tmp_path / "y.npz")
+    assert result.exit_code == 1 and "--index -4 is out of range" in result.output
+    assert (
+        _run(multi_log, "--topic", "/a", "--index", "-3", "--npz", tmp_path / "first.npz").exit_code
+        == 0
+    )
+    assert [m.timestamp for m in load_npz(tmp_path / "first.npz")] == [10**9]  # -3 is the first
+    result = _run(multi_log, "--topic", "/b", "--range", "1:", "--npz", tmp_path / "w.npz")
+    assert result.exit_code == 1 and result.output.strip() == (
+        f"Error: {multi_log} /b: --range 1: selects nothing: the topic has 1 message (0..0)"
+    )
+    assert not (tmp_path / "w.npz").exists()
     result = _run(multi_log, "--topic", "/nope", "--npz", tmp_path / "y.npz")
     assert result.exit_code == 1 and "no topic /nope (GridMap topics: /a, /b)" in result.output
     result = _run(multi_log, "--topic", "/b", "--layer", "height", "--npz", tmp_path / "y.npz")
