@@ -150,9 +150,10 @@ def _main_layer(grid_map: Any) -> str:
 class _Exporter:
     """Writes each selected map to the requested outputs."""
 
-    def __init__(self, outputs: _Outputs, topic: str, stack: ExitStack, typestore: Any = None):
+    def __init__(self, outputs: _Outputs, topic: str, stack: ExitStack, latched: bool = False):
         self.out = outputs
         self.topic = topic
+        self.latched = latched  # as the input topic: latched / transient-local stays so
         self.bag = None
         self.maps: list[Any] = []
         self.png_files: dict[int | None, dict[str, Path]] = {}
@@ -251,7 +252,7 @@ class _Exporter:
 
     def _write(self, topic: str, msgtype: str, stamp: int, msg: Any) -> None:
         assert self.bag is not None
-        self.bag.add_topic(topic, msgtype, latched=False)
+        self.bag.add_topic(topic, msgtype, latched=self.latched)
         self.bag.write(topic, stamp, msg)
         self._count("bag")
 
@@ -312,7 +313,8 @@ def _export_log(
         )
         _check_outputs_free(outputs)
         with ExitStack() as stack:
-            exporter = _Exporter(outputs, options["out_topic"] or topic, stack)
+            latched = reader.topics[topic].latched
+            exporter = _Exporter(outputs, options["out_topic"] or topic, stack, latched)
             single = len(selection.indices) == 1
             planned = False
             for k, log_time, decoded in _log_maps(reader, topic, selection):

@@ -315,3 +315,32 @@ def test_failed_export_removes_the_pngs_it_wrote(tmp_path: Path) -> None:
     # folder the run created; what was there before stays
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.mcap", "out"]
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["keep.txt"]
+
+
+def test_latched_topics_stay_latched(tmp_path: Path) -> None:
+    from rosbags.interfaces import QosDurability
+
+    latched_log = tmp_path / "latched"
+    with BagWriter(latched_log) as bag:
+        bag.add_topic("/map", GRID_MAP_MSGTYPE, latched=True)
+        bag.write("/map", 10**9, grid_map_to_message(_map(0), bag.typestore))
+    result = _run(latched_log, "--bag", tmp_path / "one.bag", "--occupancy-grid")
+    assert result.exit_code == 0, result.output
+    with AnyReader([tmp_path / "one.bag"]) as reader:
+        assert {c.topic: c.ext.latching for c in reader.connections} == {
+            "/map": 1,
+            "/map/occupancy_grid": 1,
+        }
+    result = _run(tmp_path / "one.bag", "--bag", tmp_path / "two")
+    assert result.exit_code == 0, result.output
+    with AnyReader([tmp_path / "two"]) as reader:
+        (connection,) = reader.connections
+        (qos,) = connection.ext.offered_qos_profiles
+        assert qos.durability == QosDurability.TRANSIENT_LOCAL
+    # a volatile input stays volatile
+    plain = tmp_path / "plain.mcap"
+    with BagWriter(plain) as bag:
+        bag.write("/map", 10**9, grid_map_to_message(_map(0), bag.typestore))
+    assert _run(plain, "--bag", tmp_path / "three.bag").exit_code == 0
+    with AnyReader([tmp_path / "three.bag"]) as reader:
+        assert [c.ext.latching for c in reader.connections] == [0]
