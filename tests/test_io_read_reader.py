@@ -138,7 +138,29 @@ def test_truncated_bags_raise_one_line_errors(shared_data: Path, tmp_path: Path)
             text = str(info.value)
             assert str(broken) in text
             assert "\n" not in text
-            assert "truncated or corrupt" in text
+            assert "truncated" in text
+
+
+def test_truncated_and_unindexed_ros1_bags_say_so(shared_data: Path, tmp_path: Path) -> None:
+    data = (shared_data / "real" / "luminar_lidar_odom.bag").read_bytes()
+    # cuts before the first chunk, inside a chunk's header, in the middle of a message record
+    # (the file's index lies at the end: every cut loses it)
+    for size in (5000, 760_700, 1_600_000, len(data) - 10):
+        cut = tmp_path / f"cut_{size}.bag"
+        cut.write_bytes(data[:size])
+        with pytest.raises(LogReadError) as info:
+            open_log(cut)
+        text = str(info.value)
+        assert text.startswith(f"{cut}: ROS 1 bag is truncated")
+        assert "rosbag reindex" in text and "\n" not in text
+        if size < len(data) - 1000:
+            assert f"the file ends at byte {size}, before its index" in text
+    # a bag whose recorder died before closing it: the header's index_pos is still 0
+    where = data.index(b"index_pos=") + len(b"index_pos=")
+    unindexed = tmp_path / "active.bag"
+    unindexed.write_bytes(data[:where] + bytes(8) + data[where + 8 :])
+    with pytest.raises(LogReadError, match=r"active\.bag: ROS 1 bag without index .*not closed"):
+        open_log(unindexed)
 
 
 def test_bad_inputs(tmp_path: Path, shared_data: Path) -> None:

@@ -146,6 +146,9 @@ class _RosbagsSource(_Source):
         except GridMapError:
             raise
         except Exception as error:
+            unindexed = _rosbag1_missing_index(path, error) if ros_version == 1 else None
+            if unindexed:
+                raise LogReadError(f"{path}: {unindexed}") from None
             raise LogReadError(f"{path}: {_describe_open_error(error, ros_version)}") from None
         if ros_version == 2:
             self.storage, self.compression = _rosbag2_storage(self.reader)
@@ -627,6 +630,38 @@ def _mcap_profile(path: Path) -> str:
         raise LogReadError(
             f"{path}: MCAP file is truncated or corrupt ({_first_line(error)})"
         ) from None
+
+
+def _rosbag1_missing_index(path: Path, error: Exception) -> str | None:
+    """Why a ROS 1 bag has no usable index (cut off, or never closed), or None if it has one.
+
+    The bag header record near the start holds ``index_pos``, the offset of the index records
+    written when the recording is closed; 0 or an offset at/after the end means they are missing.
+    """
+    try:
+        with path.open("rb") as stream:
+            head = stream.read(4096)
+        size = path.stat().st_size
+    except OSError:
+        return None
+    where = head.find(b"index_pos=")
+    if where < 0 or where + 18 > len(head):
+        return None
+    index_pos = int.from_bytes(head[where + 10 : where + 18], "little")
+    hint = "`rosbag reindex` can rebuild the index"
+    if index_pos == 0:
+        return f"ROS 1 bag without index (the recording was not closed); {hint}"
+    if index_pos >= size:
+        return (
+            f"ROS 1 bag is truncated: the file ends at byte {size}, before its index "
+            f"(at byte {index_pos}); {hint}"
+        )
+    if "index" in str(error).lower() or "header could not be read" in str(error).lower():
+        return (
+            f"ROS 1 bag is truncated or corrupt: its index (bytes {index_pos}..{size}) "
+            f"cannot be read; {hint}"
+        )
+    return None
 
 
 def _describe_open_error(error: Exception, ros_version: int) -> str:
