@@ -55,6 +55,9 @@ def _check_method(method: Any) -> None:
         raise ValueError(f"unknown interpolation method {method!r}; valid: {', '.join(METHODS)}")
 
 
+_PAD = 2  # how far beyond the map the cubic stencils reach (in cells)
+
+
 class _Grid:
     """Geometry of a map in unwrapped index space, and reads of one layer through it."""
 
@@ -98,9 +101,14 @@ class _Grid:
             v -= self.n1 * (v >= self.n1)
         return self.flat[u * self.n1 + v].astype(np.float64)
 
-    def read_clamped(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Values at unwrapped indices clamped to the map (edge cells repeat, never wrap)."""
-        return self.read(np.clip(u, 0, self.n0 - 1), np.clip(v, 0, self.n1 - 1))
+    def padded_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """Buffer offsets of unwrapped indices −PAD … n − 1 + PAD, clamped to the map's edges.
+
+        Entry k + PAD is the flat-offset contribution of index k (rows × n1, columns × 1).
+        """
+        k0 = np.clip(np.arange(-_PAD, self.n0 + _PAD), 0, self.n0 - 1)
+        k1 = np.clip(np.arange(-_PAD, self.n1 + _PAD), 0, self.n1 - 1)
+        return ((k0 + self.s0) % self.n0) * self.n1, (k1 + self.s1) % self.n1
 
 
 def _locate(g: _Grid, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -278,27 +286,56 @@ def _linear_blocked(g: _Grid, pts: np.ndarray, out: np.ndarray) -> None:
         out[start : start + k] = _evaluate_all(g, "linear", pts[start : start + k])
 
 
+def _keys_weights(t: np.ndarray) -> list[np.ndarray]:
+    """Weights of the samples at −1, 0, 1, 2: ½ (1, t, t², t³) · M (Keys, a = −0.5)."""
+    t2 = t * t
+    t3 = t2 * t
+    return [
+        0.5 * (-t + 2.0 * t2 - t3),
+        0.5 * (2.0 - 5.0 * t2 + 3.0 * t3),
+        0.5 * (t + 4.0 * t2 - 3.0 * t3),
+        0.5 * (t3 - t2),
+    ]
+
+
+def _hermite_weights(t: np.ndarray) -> list[np.ndarray]:
+    """Weights of (f0, f1, f0', f1'): (1, t, t², t³) · B, the cubic Hermite basis."""
+    t2 = t * t
+    t3 = t2 * t
+    return [1.0 - 3.0 * t2 + 2.0 * t3, 3.0 * t2 - 2.0 * t3, t - 2.0 * t2 + t3, t3 - t2]
+
+
+def _weighted_sum(values: list[np.ndarray], weights: list[np.ndarray]) -> np.ndarray:
+    out = values[0] * weights[0]
+    for value, weight in zip(values[1:], weights[1:], strict=True):
+        out += value * weight
+    return out
+
+
 def _cubic_convolution(
     g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray
 ) -> np.ndarray:
     r = g.r
     tx = (px - (g.first_x - r * u)) / r
     ty = (py - (g.first_y - r * v)) / r
-    steps = np.array([1, 0, -1, -2])  # t = −1, 0, 1, 2 (index decreases towards +x / +y)
-    uu = np.clip(u[:, None] + steps, 0, g.n0 - 1)  # (N, 4)
-    vv = np.clip(v[:, None] + steps, 0, g.n1 - 1)
-    shape = (len(u), 4, 4)
-    values = g.read(np.broadcast_to(uu[:, None, :], shape), np.broadcast_to(vv[:, :, None], shape))
-    # values[n, ky, kx]
-    tvec_x = 0.5 * np.stack([np.ones_like(tx), tx, tx * tx, tx * tx * tx], axis=1)
-    tvec_y = 0.5 * np.stack([np.ones_like(ty), ty, ty * ty, ty * ty * ty], axis=1)
-    rows = np.einsum("nkx,mx,nm->nk", values, _CONVOLUTION, tvec_x)
-    return np.einsum("nk,mk,nm->n", rows, _CONVOLUTION, tvec_y)
+    rows, cols = g.padded_tables()
+    flat = g.flat
+    # samples t = −1, 0, 1, 2 are the indices +1, 0, −1, −2 (index decreases towards +x / +y);
+    # offsets clamp to the map's edges, never wrap
+    row_off = [np.take(rows, u + (_PAD + d)) for d in (1, 0, -1, -2)]
+    col_off = [np.take(cols, v + (_PAD + d)) for d in (1, 0, -1, -2)]
+    # grid_map: b_ky = ½ tᵀ (M f_ky) along x for each of the 4 rows, then the same along y;
+    # ½ tᵀ M are the weights of Keys' kernel (written out: no small-matrix BLAS calls).
+    weight_x, weight_y = _keys_weights(tx), _keys_weights(ty)
+    per_row = [
+        _weighted_sum([np.take(flat, ro + co).astype(np.float64) for ro in row_off], weight_x)
+        for co in col_off
+    ]
+    return _weighted_sum(per_row, weight_y)
 
 
 def _cubic(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     r = g.r
-    n = len(u)
     # Unit square of cell centres around the position: "left" = lower x (higher index).
     above_x = px > g.first_x - r * u
     above_y = py > g.first_y - r * v
@@ -306,25 +343,30 @@ def _cubic(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarra
     right = np.clip(np.where(above_x, u - 1, u), 0, g.n0 - 1)
     bottom = np.clip(np.where(above_y, v, v + 1), 0, g.n1 - 1)
     top = np.clip(np.where(above_y, v - 1, v), 0, g.n1 - 1)
-    f = np.empty((n, 4, 4))
-    for a, ua in enumerate((left, right)):
-        for b, vb in enumerate((bottom, top)):
-            rd = g.read_clamped
-            f[:, a, b] = g.read(ua, vb)
-            f[:, 2 + a, b] = (rd(ua - 1, vb) - rd(ua + 1, vb)) / (2.0 * r) * r
-            f[:, a, 2 + b] = (rd(ua, vb - 1) - rd(ua, vb + 1)) / (2.0 * r) * r
-            f[:, 2 + a, 2 + b] = (
-                (rd(ua - 1, vb - 1) - rd(ua - 1, vb + 1) - rd(ua + 1, vb - 1) + rd(ua + 1, vb + 1))
-                / (4.0 * r * r)
-                * r
-                * r
-            )
+    rows, cols = g.padded_tables()
+    # Offsets of each corner's index and its ±1 neighbours (clamped): [corner][−1, 0, +1].
+    row_off = [[np.take(rows, c + d + _PAD) for d in (-1, 0, 1)] for c in (left, right)]
+    col_off = [[np.take(cols, c + d + _PAD) for d in (-1, 0, 1)] for c in (bottom, top)]
+    flat = g.flat
+
+    def rd(a: int, da: int, b: int, db: int) -> np.ndarray:
+        return np.take(flat, row_off[a][da + 1] + col_off[b][db + 1]).astype(np.float64)
+
+    # F = [[f, f_y], [f_x, f_xy]] at the corners (a: left/right, b: bottom/top), central
+    # differences in scaled coordinates as grid_map computes them
+    f: list[list[Any]] = [[None] * 4 for _ in range(4)]
+    for a in (0, 1):
+        for b in (0, 1):
+            f[a][b] = rd(a, 0, b, 0)
+            f[2 + a][b] = (rd(a, -1, b, 0) - rd(a, 1, b, 0)) / (2.0 * r) * r
+            f[a][2 + b] = (rd(a, 0, b, -1) - rd(a, 0, b, 1)) / (2.0 * r) * r
+            mixed = rd(a, -1, b, -1) - rd(a, -1, b, 1) - rd(a, 1, b, -1) + rd(a, 1, b, 1)
+            f[2 + a][2 + b] = mixed / (4.0 * r * r) * r * r
     tx = (px - (g.first_x - r * left)) / r
     ty = (py - (g.first_y - r * bottom)) / r
-    coeff = _BICUBIC @ (f @ _BICUBIC.T)
-    xvec = np.stack([np.ones_like(tx), tx, tx * tx, tx * tx * tx], axis=1)
-    yvec = np.stack([np.ones_like(ty), ty, ty * ty, ty * ty * ty], axis=1)
-    return np.einsum("nx,nxy,ny->n", xvec, coeff, yvec)
+    # xᵀ (B F Bᵀ) y = (Bᵀ x)ᵀ F (Bᵀ y)
+    weight_x, weight_y = _hermite_weights(tx), _hermite_weights(ty)
+    return _weighted_sum([_weighted_sum(f[i], weight_y) for i in range(4)], weight_x)
 
 
 def _evaluate(  # noqa: PLR0917
