@@ -245,6 +245,12 @@ def main() -> None:
     )
     diff = np.nanmax(np.abs(full.fuse().get_unwrapped("elevation") - ref))
     print(f"  cross-check: max |fused − per-cell reference| = {diff:.2e} m")
+    # as after motion updates: every cell its own (rotated) ellipse
+    for name in ("horizontal_variance_x", "horizontal_variance_y"):
+        m.get(name)[:] *= 1.0 + 0.2 * rng.random(tuple(m.size))
+    m.get("horizontal_variance_xy")[:] = 1e-7 * rng.random(tuple(m.size))
+    own_cpu = 1e3 * median_time(full.fuse, max(3, repeats // 2), time.thread_time)
+    print(f"  {'fuse full map, per-cell ellipses':34s} {'':8s} {own_cpu:8.2f}")
     vis_cells = int(np.isfinite(mapper.raw_map.get("lowest_scan_point")).sum())
     t0 = time.thread_time()
     mapper.visibility_cleanup(stamp[0])

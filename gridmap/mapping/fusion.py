@@ -196,6 +196,11 @@ class _CellEllipses:
     sxy: np.ndarray
 
 
+def _mass(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Φ(hi) − Φ(lo) for lo ≤ hi."""
+    return ndtr(hi) - ndtr(lo)
+
+
 def _offset_weights(sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEllipses, r: float):
     """Weights (0 outside the ellipse) of the offsets: (S, 1) when shared by all cells, else
     (S, M)."""
@@ -204,19 +209,62 @@ def _offset_weights(sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEll
         and np.all(e.sy[sel] == e.sy[sel[0]])
         and np.all(e.sxy[sel] == e.sxy[sel[0]])
     )
-    cells = sel[:1] if shared else sel
-    c = e.cos_t[None, cells]
-    s = e.sin_t[None, cells]
-    u = c * dx[:, None] + s * dy[:, None]
-    v = -s * dx[:, None] + c * dy[:, None]
-    inside = (u / e.semi_a[None, cells]) ** 2 + (v / e.semi_b[None, cells]) ** 2 <= 1.0
     half = 0.5 * r
-    au, av = np.abs(u), np.abs(v)
-    s1 = e.sd1[None, cells]
-    s2 = e.sd2[None, cells]
-    p1 = ndtr((au + half) / s1) - ndtr((au - half) / s1)
-    p2 = ndtr((av + half) / s2) - ndtr((av - half) / s2)
-    weight = np.maximum(MINIMAL_WEIGHT, p1 * p2)
+    if shared:
+        cells = sel[:1]
+        c = e.cos_t[None, cells]
+        s = e.sin_t[None, cells]
+        u = c * dx[:, None] + s * dy[:, None]
+        v = -s * dx[:, None] + c * dy[:, None]
+        inside = (u / e.semi_a[None, cells]) ** 2 + (v / e.semi_b[None, cells]) ** 2 <= 1.0
+        au, av = np.abs(u), np.abs(v)
+        s1 = e.sd1[None, cells]
+        s2 = e.sd2[None, cells]
+        p1 = ndtr((au + half) / s1) - ndtr((au - half) / s1)
+        p2 = ndtr((av + half) / s2) - ndtr((av - half) / s2)
+        weight = np.maximum(MINIMAL_WEIGHT, p1 * p2)
+        return np.where(inside, weight, 0.0), inside
+    if not e.sxy[sel].any():
+        return _separable_weights(sel, dx, dy, e, r)
+    # per-cell rotated ellipses; opposite offsets (±d) have the same |u|, |v| and weight
+    half_idx, mirror = _half_offsets(dx, dy)
+    c = e.cos_t[None, sel]
+    s = e.sin_t[None, sel]
+    hx, hy = dx[half_idx, None], dy[half_idx, None]
+    u = np.abs(c * hx + s * hy)
+    v = np.abs(hy * c - s * hx)
+    inside = (u / e.semi_a[None, sel]) ** 2 + (v / e.semi_b[None, sel]) ** 2 <= 1.0
+    s1 = e.sd1[None, sel]
+    s2 = e.sd2[None, sel]
+    weight = _mass((u - half) / s1, (u + half) / s1)
+    weight *= _mass((v - half) / s2, (v + half) / s2)
+    np.maximum(weight, MINIMAL_WEIGHT, out=weight)
+    weight[~inside] = 0.0
+    return weight[mirror], inside[mirror]
+
+
+def _half_offsets(dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of one offset of each ± pair, and for every offset the index of its pair's."""
+    key = np.round(np.stack([dx, dy], axis=1) / (np.abs(dx).max() + np.abs(dy).max() + 1.0), 12)
+    canon = np.where((key[:, :1] > 0) | ((key[:, :1] == 0) & (key[:, 1:] >= 0)), key, -key)
+    _, first, mirror = np.unique(canon, axis=0, return_index=True, return_inverse=True)
+    return first, mirror.ravel()
+
+
+def _separable_weights(sel, dx, dy, e: _CellEllipses, r: float):
+    """Axis-aligned ellipses: weight = p_x(|dx|)·p_y(|dy|), Φ evaluated once per distance."""
+    half = 0.5 * r
+    sdx = np.sqrt(e.sx[sel])[None, :]
+    sdy = np.sqrt(e.sy[sel])[None, :]
+    ext = 0.5 * np.sqrt(2.0) * r
+    ux, ix = np.unique(np.abs(dx), return_inverse=True)
+    uy, iy = np.unique(np.abs(dy), return_inverse=True)
+    px = _mass((ux[:, None] - half) / sdx, (ux[:, None] + half) / sdx)
+    py = _mass((uy[:, None] - half) / sdy, (uy[:, None] + half) / sdy)
+    ax = UNCERTAINTY_FACTOR * sdx + ext
+    ay = UNCERTAINTY_FACTOR * sdy + ext
+    inside = (ux[ix][:, None] / ax) ** 2 + (uy[iy][:, None] / ay) ** 2 <= 1.0
+    weight = np.maximum(MINIMAL_WEIGHT, px[ix] * py[iy])
     return np.where(inside, weight, 0.0), inside
 
 
