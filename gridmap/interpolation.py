@@ -46,16 +46,13 @@ _CONVOLUTION_ROWS = _CONVOLUTION.tolist()
 _BICUBIC = np.array(
     [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [-3.0, 3.0, -2.0, -1.0], [2.0, -2.0, 1.0, 1.0]]
 )
-
 _BICUBIC_ROWS = _BICUBIC.tolist()
+_PAD = 2  # how far beyond the map the cubic stencils reach (in cells)
 
 
 def _check_method(method: Any) -> None:
     if method not in METHODS:
         raise ValueError(f"unknown interpolation method {method!r}; valid: {', '.join(METHODS)}")
-
-
-_PAD = 2  # how far beyond the map the cubic stencils reach (in cells)
 
 
 class _Grid:
