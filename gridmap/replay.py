@@ -372,6 +372,11 @@ class FrameTree:
         return out
 
 
+def _entity_name(frame: str) -> str:
+    """A TF frame name as one Rerun entity path part."""
+    return "".join(c if c.isalnum() or c in "_-." else "_" for c in frame) or "_"
+
+
 def _strip(frame: str) -> str:
     """TF frame ids without the leading slash ROS 1 tolerated."""
     return str(frame).lstrip("/")
@@ -412,6 +417,7 @@ class Replay:
         self.config_topics: list[str] = []
         self.source_topics: set[str] = set()
         self._png_count = 0
+        self._sensor_entities: dict[str, str | None] = {}
 
     # -- set-up ----------------------------------------------------------------------------
 
@@ -888,18 +894,42 @@ class Replay:
         rec = self.rec
         set_time(rec, item.stamp)
         log_pose(rec, "world/robot", base_to_map)
-        log_transform(
-            rec,
-            "world/robot/sensor",
-            sensor_to_base,
-            parent_frame=self.base_frame,
-            child_frame=self.sensor_frame,
-        )
-        log_point_cloud(
-            rec, "world/robot/sensor/cloud", xyz, max_points=self.options.rrd_max_points
-        )
+        frame = _strip(item.msg.header.frame_id) or self.sensor_frame
+        sensor_path = self._static_sensor_entity(frame)
+        if sensor_path is None:
+            # A moving link between sensor and base: log the whole mount per frame.
+            sensor_path = "world/robot/sensor"
+            log_transform(
+                rec, sensor_path, sensor_to_base, parent_frame=self.base_frame, child_frame=frame
+            )
+        log_point_cloud(rec, f"{sensor_path}/cloud", xyz, max_points=self.options.rrd_max_points)
         # Per frame: point counts and the time of each stage of this frame (ms).
         log_scalars(rec, scalars, prefix="stats")
+
+    def _static_sensor_entity(self, frame: str) -> str | None:
+        """Entity of ``frame`` below ``world/robot``: one entity per TF frame from the base down.
+
+        Each static link is logged once (static) with its TF frame names; None when a link
+        between sensor and base moves (or none exists).
+        """
+        if frame in self._sensor_entities:
+            return self._sensor_entities[frame]
+        from gridmap.viz import log_transform
+
+        chain = self.frames.chain(frame)
+        path = None
+        if self.base_frame in chain:
+            links = chain[: chain.index(self.base_frame)]
+            if all(f in self.frames.static for f in links):
+                path = "world/robot"
+                for child in reversed(links):
+                    parent, matrix = self.frames.static[child]
+                    path = f"{path}/{_entity_name(child)}"
+                    log_transform(
+                        self.rec, path, matrix, parent_frame=parent, child_frame=child, static=True
+                    )
+        self._sensor_entities[frame] = path
+        return path
 
     def _fuse(self, stamp: int) -> Any:
         with self._timed("fuse"):

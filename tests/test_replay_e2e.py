@@ -19,6 +19,7 @@ from scipy.ndimage import maximum_filter, minimum_filter
 from gridmap_cli.main import cli
 
 SAMPLE_LOGS = Path(__file__).resolve().parent.parent / "sample_logs"
+CLOUD_ENTITY = "/world/robot/camera_link/camera_depth_optical_frame/cloud"
 SAMPLES = {
     "ros1_bag": "sample_walk.bag",
     "ros2_mcap": "sample_walk_mcap",
@@ -220,16 +221,26 @@ def test_rrd_holds_maps_clouds_poses_and_stats(replayed):
         "/world/elevation_map/layers/elevation",
         "/world/elevation_map_raw/mesh",
         "/world/robot",
-        "/world/robot/sensor",
-        "/world/robot/sensor/cloud",
+        "/world/robot/camera_link",
+        CLOUD_ENTITY,
         "/world/trajectory",
         "/stats/points_in",
     ):
         assert entity in entities, entity
     assert rec.blueprint_count >= 1
     # The clouds are on the log's own timeline at the clouds' stamps.
-    stamps = rec.times("/world/robot/sensor/cloud", "Points3D:positions", "log_time")
+    stamps = rec.times(CLOUD_ENTITY, "Points3D:positions", "log_time")
     assert stamps == cloud_stamps(replayed["log"])
+    # The TF frames of the camera mount are entities with the log's /tf_static transforms.
+    ((_, static),) = read_topic(replayed["log"], "/tf_static")
+    mount = {tf.child_frame_id: tf.transform for tf in static.transforms}
+    translation = rec.array("/world/robot/camera_link", "Transform3D:translation")
+    t = mount["camera_link"].translation
+    np.testing.assert_allclose(translation.reshape(-1), [t.x, t.y, t.z], atol=1e-6)
+    flat = rec.array("/world/robot/camera_link/camera_depth_optical_frame", "Transform3D:mat3x3")
+    rotation = flat.reshape(3, 3).T  # Rerun stores a Mat3x3 column by column
+    # camera_link -> optical: z forward = link x, x right = -link y, y down = -link z.
+    np.testing.assert_allclose(rotation, [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], atol=1e-6)
     # The logged elevation equals the final fused map in the bag, cell by cell.
     final = decode_grid_map(read_topic(replayed["bag"], "/elevation_map")[-1][1])
     vertices = rec.array("/world/elevation_map/mesh", "Mesh3D:vertex_positions")
