@@ -250,3 +250,24 @@ def test_cell_indices_match_the_core_on_a_moved_map():
         idx, ok = m.get_indices(pts.astype(np.float64))
         assert np.array_equal(inside, ok)
         assert np.array_equal(flat[inside], idx[ok, 0] * int(m.size[1]) + idx[ok, 1])
+
+
+def test_planar_floor_initialisation():
+    cfg = _cfg(
+        initialize_elevation_map=True,
+        length_in_x_init_submap=0.2,
+        length_in_y_init_submap=0.4,
+        init_submap_height_offset=-0.45,
+        init_submap_variance=0.01,
+        max_variance=0.1,
+    )
+    mapper = ElevationMapper(cfg)
+    mapper.update_motion(_pose(z=0.45), None, 1)
+    m = mapper.raw_map
+    e = m.get("elevation")
+    x, y = m.cell_positions()
+    inside = (np.abs(x) < 0.1) & (np.abs(y) < 0.2)
+    assert np.allclose(e[inside], 0.0)
+    assert np.isnan(e[~inside]).all()
+    assert np.allclose(m.get("variance")[inside], 0.01)
+    assert np.count_nonzero(inside) == 2 * 4  # 0.1 m cells: x ±0.05, y ±0.05, ±0.15

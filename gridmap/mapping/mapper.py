@@ -128,6 +128,7 @@ class ElevationMapper:
         self.initial_stamp: int | None = None
         self.last_update_stamp: int | None = None
         self.last_visibility_stamp: int | None = None
+        self._initialized = False
         self.summary: Counter[str] = Counter()
 
     # -- properties ---------------------------------------------------------------------------
@@ -232,10 +233,40 @@ class ElevationMapper:
 
     # -- map location and motion --------------------------------------------------------------
 
-    def _move_to_track_point(self, base_to_map: np.ndarray) -> None:
+    def _move_to_track_point(self, base_to_map: np.ndarray, stamp: int) -> None:
         cfg = self.config
         track = base_to_map @ np.array([cfg.track_point_x, cfg.track_point_y, cfg.track_point_z, 1])
         self._raw.move(track[:2])
+        if cfg.initialize_elevation_map and not self._initialized:
+            self._initialized = True
+            self._initialize_floor(base_to_map, stamp)
+
+    def _initialize_floor(self, base_to_map: np.ndarray, stamp: int) -> None:
+        """elevation_mapping's planar floor initializer: a flat patch under the robot.
+
+        A ``length_in_x_init_submap`` × ``length_in_y_init_submap`` rectangle (map axes) around
+        the base gets the base height + ``init_submap_height_offset`` with
+        ``init_submap_variance``. (The original reads the height of ``target_frame_init_submap``
+        from TF; here the base frame stands in for it.)
+        """
+        cfg = self.config
+        if cfg.initialization_method != 0:
+            logger.warning(
+                "initialization_method %d is unknown; no initialisation", cfg.initialization_method
+            )
+            return
+        m = self._raw
+        x, y = m.cell_positions()
+        px, py, pz = base_to_map[:3, 3]
+        patch = (np.abs(x - px) <= 0.5 * cfg.length_in_x_init_submap) & (
+            np.abs(y - py) <= 0.5 * cfg.length_in_y_init_submap
+        )
+        m.get("elevation")[patch] = pz + cfg.init_submap_height_offset
+        m.get("variance")[patch] = cfg.init_submap_variance
+        m.get("horizontal_variance_x")[patch] = cfg.min_horizontal_variance_value
+        m.get("horizontal_variance_y")[patch] = cfg.min_horizontal_variance_value
+        m.get("horizontal_variance_xy")[patch] = 0.0
+        m.get("time")[patch] = self._seconds(stamp)
 
     def _motion_update(
         self, base_to_map: np.ndarray, covariance: np.ndarray, stamp: int, stats: UpdateStats
@@ -281,7 +312,7 @@ class ElevationMapper:
             return stats
         if not self._check_stamp(int(stamp), stats):
             return stats
-        self._move_to_track_point(pose)
+        self._move_to_track_point(pose, int(stamp))
         cov = self._covariance(pose_covariance, stats)
         if cov is not None:
             self._motion_update(pose, cov, int(stamp), stats)
@@ -349,7 +380,7 @@ class ElevationMapper:
 
         # map location and motion prediction (before the measurement, as in the original)
         t0 = time.perf_counter()
-        self._move_to_track_point(base_to_map)
+        self._move_to_track_point(base_to_map, stamp)
         cov = self._covariance(pose_covariance, stats)
         if cov is not None:
             self._motion_update(base_to_map, cov, stamp, stats)
