@@ -41,9 +41,10 @@ class _Ref:
         return i, j
 
     def position(self, i, j):
+        # getPositionFromIndex: mapPosition + (0.5 * length - 0.5 * resolution) + resolution * (-i)
         return (
-            self.cx + 0.5 * self.lx - 0.5 * self.r - self.r * i,
-            self.cy + 0.5 * self.ly - 0.5 * self.r - self.r * j,
+            (self.cx + (0.5 * self.lx - 0.5 * self.r)) + self.r * -i,
+            (self.cy + (0.5 * self.ly - 0.5 * self.r)) + self.r * -j,
         )
 
     def linear(self, x, y):
