@@ -54,7 +54,10 @@ def format_log_info(reader: Any, details: bool = True) -> str:
     for i, file in enumerate(files):
         label = "Files:" if i == 0 else ""
         extra = f", {file.compression}" if file.compression else ""
-        lines.append(f"{label:<14}{file.path} ({file.storage}{extra}, {file.message_count} msgs)")
+        note = f"; {file.note}" if getattr(file, "note", None) else ""
+        lines.append(
+            f"{label:<14}{file.path} ({file.storage}{extra}, {file.message_count} msgs{note})"
+        )
     storages = sorted({f.storage for f in files})
     lines.append(f"{'ROS version:':<14}{reader.ros_version}")
     lines.append(f"{'Storage:':<14}{', '.join(storages)}")

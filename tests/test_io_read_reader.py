@@ -124,13 +124,14 @@ def test_ouster_ros1_mcap(shared_data: Path) -> None:
 
 
 def test_truncated_bags_raise_one_line_errors(shared_data: Path, tmp_path: Path) -> None:
-    for src in (
-        shared_data / "real" / "luminar_lidar_odom.bag",
-        shared_data / "real" / "ouster_os1_ros1.mcap",
-        shared_data / "formats" / "rosbag2" / "mcap_talker" / "talker.mcap",
+    # (MCAP files cut after a complete chunk are read up to the cut: see the next test)
+    for src, sizes in (
+        (shared_data / "real" / "luminar_lidar_odom.bag", (1_900_000, 3_827_000, 20)),
+        (shared_data / "real" / "ouster_os1_ros1.mcap", (2_000_000, 1000, 20)),
+        (shared_data / "formats" / "rosbag2" / "mcap_talker" / "talker.mcap", (1000, 20, 5)),
     ):
         data = src.read_bytes()
-        for size in (len(data) // 2, len(data) - 100, 20):
+        for size in sizes:
             broken = tmp_path / f"cut_{size}{src.suffix}"
             broken.write_bytes(data[:size])
             with pytest.raises(LogReadError) as info, open_log(broken) as log:
@@ -139,6 +140,70 @@ def test_truncated_bags_raise_one_line_errors(shared_data: Path, tmp_path: Path)
             assert str(broken) in text
             assert "\n" not in text
             assert "truncated" in text
+
+
+def test_truncated_mcap_reads_the_complete_chunks(sample_logs: Path, tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    folder = sample_logs / "sample_walk_mcap"
+    source = folder / "sample_walk_mcap.mcap"
+    data = source.read_bytes()
+    with source.open("rb") as stream:
+        first = make_reader(stream).get_summary().chunk_indexes[0]
+    with open_log(folder) as log:
+        full = [(m.topic, m.log_time, m.stamp) for m in log.messages()]
+    # the messages of chunk 1 (the recorder writes chunks in time order)
+    expected = [m for m in full if m[1] <= first.message_end_time]
+    assert 0 < len(expected) < len(full)
+
+    chunk_end = first.chunk_start_offset + first.chunk_length
+    for size in (chunk_end + 10, chunk_end + 500_000, len(data) - 10):
+        cut = tmp_path / f"cut_{size}.mcap"
+        cut.write_bytes(data[:size])
+        with open_log(cut) as log:
+            got = [(m.topic, m.log_time, m.stamp) for m in log.messages()]
+            (file,) = log.files
+            assert log.message_count == len(got)
+            assert f"truncated at byte {size}" in file.note
+            window = [m.log_time for m in log.messages("/tf", start=full[10][1], end=full[60][1])]
+        if size < len(data) - 1000:
+            assert got == expected
+        else:  # only the summary section is cut: everything is there
+            assert got == full
+        low, high = full[10][1], full[60][1]
+        assert window == [m[1] for m in full if m[0] == "/tf" and low <= m[1] <= high]
+
+    # a bag folder whose storage file was cut (metadata.yaml written, say, by a copy)
+    cut_folder = tmp_path / "cut_folder"
+    cut_folder.mkdir()
+    (cut_folder / "metadata.yaml").write_bytes((folder / "metadata.yaml").read_bytes())
+    (cut_folder / source.name).write_bytes(data[: chunk_end + 10])
+    with open_log(cut_folder) as log:
+        assert [(m.topic, m.log_time, m.stamp) for m in log.messages()] == expected
+
+    # cut inside the first chunk: nothing complete to read
+    early = tmp_path / "early.mcap"
+    early.write_bytes(data[: chunk_end - 10])
+    with pytest.raises(LogReadError) as info:
+        open_log(early)
+    assert str(info.value) == (
+        f"{early}: MCAP file is truncated (ends at byte {chunk_end - 10} without its footer) "
+        "and holds no complete message or chunk"
+    )
+
+
+def test_truncated_ros1_mcap_decodes_like_the_whole(shared_data: Path, tmp_path: Path) -> None:
+    source = shared_data / "real" / "ouster_os1_ros1.mcap"
+    cut = tmp_path / "ouster_cut.mcap"
+    cut.write_bytes(source.read_bytes()[:-100])  # summary section lost, both chunks complete
+    with open_log(source) as whole, open_log(cut) as part:
+        assert part.ros_version == 1 and part.topics == whole.topics
+        a = [(m.topic, m.log_time) for m in whole.messages()]
+        b = [(m.topic, m.log_time) for m in part.messages()]
+        assert a == b and len(a) == 273
+        cloud_a = whole.first_message("/os1_cloud_node/points").msg
+        cloud_b = part.first_message("/os1_cloud_node/points").msg
+        assert bytes(cloud_a.data) == bytes(cloud_b.data)
 
 
 def test_truncated_and_unindexed_ros1_bags_say_so(shared_data: Path, tmp_path: Path) -> None:

@@ -34,6 +34,7 @@ logger = logging.getLogger(__name__)
 
 _ROSBAG1_MAGIC = b"#ROSBAG V2.0"
 _MCAP_MAGIC = b"\x89MCAP"
+_MCAP_END = b"\x89MCAP0\r\n"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
 _LZ4_MAGIC = b"\x04\x22\x4d\x18"
@@ -74,6 +75,7 @@ class LogFile:
     ros_version: int
     compression: str | None
     message_count: int
+    note: str | None = None  # e.g. what was recovered from a truncated file
 
 
 class LogMessage(NamedTuple):
@@ -112,6 +114,7 @@ class _Source:
     storage: str
     ros_version: int
     compression: str | None = None
+    note: str | None = None
     channels: list[_Channel]
     start_time: int  # first message [ns]
     end_time: int  # last message [ns]
@@ -346,6 +349,115 @@ class _McapSource(_Source):
         self.file.close()
 
 
+class _TruncatedMcapSource(_McapSource):
+    """An MCAP file cut off before its footer (a recorder that crashed or was killed).
+
+    Its summary section is missing, so the records are read from the start with mcap's
+    StreamReader up to the cut: every complete chunk (and unchunked message) before it is kept,
+    the incomplete last one is dropped. Messages stream in file order; they are sorted in memory
+    only if the file's log times are out of order.
+    """
+
+    def __init__(self, path: Path) -> None:
+        from mcap.records import Channel, Message, Schema, Statistics
+        from mcap.summary import Summary
+
+        self.path = path
+        summary = Summary()
+        counts: dict[int, int] = {}
+        self.in_order = True
+        start = end = previous = None
+        total = 0
+        self.cut = ""
+        self.readable = 0
+        for record in self._records():
+            if isinstance(record, Schema):
+                summary.schemas[record.id] = record
+            elif isinstance(record, Channel):
+                summary.channels[record.id] = record
+            elif isinstance(record, Message):
+                counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+                time = record.log_time
+                start = time if start is None else min(start, time)
+                end = time if end is None else max(end, time)
+                if previous is not None and time < previous:
+                    self.in_order = False
+                previous = time
+                total += 1
+        size = path.stat().st_size
+        if not total:
+            raise LogReadError(
+                f"{path}: MCAP file is truncated (ends at byte {size} without its footer) and "
+                "holds no complete message or chunk"
+            )
+        summary.statistics = Statistics(
+            message_count=total,
+            schema_count=len(summary.schemas),
+            channel_count=len(summary.channels),
+            attachment_count=0,
+            metadata_count=0,
+            chunk_count=0,
+            message_start_time=start or 0,
+            message_end_time=end or 0,
+            channel_message_counts=counts,
+        )
+        self._init_from_summary(summary)
+        self.note = (
+            f"truncated at byte {size}: read the {total} messages of bytes 0..{self.readable}"
+        )
+        logger.warning(
+            "%s: MCAP file is truncated (ends at byte %d without its footer); reading the %d "
+            "complete messages before the cut",
+            path,
+            size,
+            total,
+        )
+
+    def _records(self) -> Iterator[Any]:
+        from mcap.stream_reader import StreamReader
+
+        try:
+            stream = self.path.open("rb")
+        except OSError as error:
+            raise LogReadError(f"{self.path}: cannot open ({error.strerror})") from None
+        with stream:
+            try:
+                for record in StreamReader(stream).records:
+                    self.readable = stream.tell()
+                    yield record
+            except Exception as error:  # the cut (or garbage after it) ends the readable part
+                self.cut = _first_line(error)
+
+    def raw(
+        self, channels: list[_Channel], start: int | None, stop: int | None
+    ) -> Iterator[tuple[int, _Channel, bytes]]:
+        from mcap.records import Message
+
+        by_id = {c.native: c for c in channels}
+
+        def stream() -> Iterator[tuple[int, _Channel, bytes]]:
+            for record in self._records():
+                if not isinstance(record, Message):
+                    continue
+                target = by_id.get(record.channel_id)
+                time = record.log_time
+                if target is None or (start is not None and time < start):
+                    continue
+                if stop is not None and time >= stop:
+                    if self.in_order:
+                        return
+                    continue
+                yield time, target, record.data
+
+        if self.in_order:
+            yield from stream()
+        else:
+            yield from sorted(stream(), key=lambda item: item[0])
+
+    def close(self) -> None:
+        """Nothing stays open between reads."""
+
+
 class LogReader:
     """An opened log (one or several files / folders). Use :func:`open_log` to create one.
 
@@ -383,7 +495,7 @@ class LogReader:
             self.close()
             raise
         self.files = [
-            LogFile(s.path, s.storage, s.ros_version, s.compression, s.message_count)
+            LogFile(s.path, s.storage, s.ros_version, s.compression, s.message_count, s.note)
             for s in self._sources
         ]
         self.topics = self._topic_infos()
@@ -589,8 +701,11 @@ def _open_sources(path: Path) -> list[_Source]:
     if not path.exists():
         raise LogReadError(f"{path}: no such file or folder")
     if path.is_dir():
-        if (path / "metadata.yaml").is_file():
+        cut = [p for p in sorted(path.glob("*.mcap")) if not _mcap_complete(p)]
+        if (path / "metadata.yaml").is_file() and not cut:
             return [_RosbagsSource(path, 2)]
+        if cut:
+            logger.warning("%s: %s truncated; reading its storage files", path, cut[0].name)
         files = sorted(p for p in path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
         if not files:
             raise LogReadError(f"{path}: not a ROS 2 bag folder (no metadata.yaml, no .mcap/.db3)")
@@ -606,6 +721,8 @@ def _open_sources(path: Path) -> list[_Source]:
     if head.startswith(_ROSBAG1_MAGIC):
         return [_RosbagsSource(path, 1)]
     if head.startswith(_MCAP_MAGIC):
+        if not _mcap_complete(path):
+            return [_TruncatedMcapSource(path)]
         if path.suffix == ".mcap" and _mcap_profile(path) == "ros2":
             return [_RosbagsSource(path, 2)]
         return [_McapSource(path)]
@@ -618,6 +735,17 @@ def _open_sources(path: Path) -> list[_Source]:
             f"{path}: a compressed file; open the bag folder with its metadata.yaml instead"
         )
     raise LogReadError(f"{path}: not a ROS log (not a ROS 1 bag, MCAP or rosbag2 SQLite file)")
+
+
+def _mcap_complete(path: Path) -> bool:
+    """Whether an MCAP file ends with the closing magic (a recording cut off does not)."""
+    try:
+        size = path.stat().st_size
+        with path.open("rb") as stream:
+            stream.seek(max(size - len(_MCAP_END), 0))
+            return size > 2 * len(_MCAP_END) and stream.read() == _MCAP_END
+    except OSError:
+        return True  # let the regular reader report it
 
 
 def _mcap_profile(path: Path) -> str:
