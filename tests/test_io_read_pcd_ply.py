@@ -207,3 +207,29 @@ def test_ply_ascii_and_binary(tmp_path: Path) -> None:
         read_ply(tmp_path / "no.ply")
     with pytest.raises(LogReadError, match="cannot read"):
         read_ply(tmp_path / "missing.ply")
+
+
+@pytest.mark.parametrize("kind", ["pcd", "ply"])
+def test_files_without_z_or_invalid_fail_in_one_line_naming_the_file(
+    tmp_path: Path, kind: str
+) -> None:
+    read = read_pcd if kind == "pcd" else read_ply
+    xy = np.array([[1.0, 2.0], [3.0, 4.0]], dtype="<f4")
+    if kind == "pcd":
+        header = "VERSION 0.7\nFIELDS x y\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nWIDTH 2\nHEIGHT 1\n"
+        no_z = header + "POINTS 2\nDATA binary\n"
+        bad = header.replace("TYPE F F", "TYPE Q F") + "POINTS 2\nDATA binary\n"
+    else:
+        header = "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\n"
+        no_z = header + "property float y\nend_header\n"
+        bad = header + "property quad y\nend_header\n"
+    path = tmp_path / f"flat.{kind}"
+    path.write_bytes(no_z.encode() + xy.tobytes())
+    with pytest.raises(LogReadError) as info:
+        read(path)
+    assert str(info.value) == f"{path} has no field z (fields: x, y)"
+    path.write_bytes(bad.encode() + xy.tobytes())
+    with pytest.raises(LogReadError) as info:
+        read(path)
+    text = str(info.value)
+    assert text.startswith(f"{path}: invalid {kind.upper()} file (") and "\n" not in text

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import DTypeLike
 
-from gridmap.errors import GridMapError, LogReadError
-from gridmap.io.pointcloud2 import PointCloud, structured_to_pointcloud
+from gridmap.errors import LogReadError
+from gridmap.io.pointcloud2 import PointCloud, read_point_file
 
 logger = logging.getLogger(__name__)
 
@@ -39,29 +39,19 @@ def read_pcd(
     Raises:
         LogReadError: the file is missing, not a PCD file, or truncated (one line, naming it).
     """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise LogReadError(f"{path}: cannot read ({error.strerror})") from None
-    try:
-        header, body = _split_header(raw)
-        points = _decode_body(header, body)
-        return structured_to_pointcloud(
-            points,
-            height=header["height"],
-            width=header["width"],
-            dtype=dtype,
-            remove_nans=remove_nans,
-            remove_zeros=remove_zeros,
-            source=str(path),
-        )
-    except (ValueError, KeyError, IndexError) as error:
-        raise LogReadError(f"{path}: invalid PCD file ({error})") from None
-    except GridMapError as error:
-        if str(path) in str(error):
-            raise LogReadError(str(error)) from None
-        raise LogReadError(f"{path}: {error}") from None
+    return read_point_file(
+        path,
+        "PCD",
+        _decode,
+        dtype=dtype,
+        remove_nans=remove_nans,
+        remove_zeros=remove_zeros,
+    )
+
+
+def _decode(raw: bytes) -> tuple[np.ndarray, int, int]:
+    header, body = _split_header(raw)
+    return _decode_body(header, body), header["height"], header["width"]
 
 
 def _split_header(raw: bytes) -> tuple[dict, bytes]:

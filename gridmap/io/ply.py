@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import DTypeLike
 
-from gridmap.errors import GridMapError, LogReadError
-from gridmap.io.pointcloud2 import PointCloud, structured_to_pointcloud
+from gridmap.errors import LogReadError
+from gridmap.io.pointcloud2 import PointCloud, read_point_file
 
 _TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -44,27 +44,19 @@ def read_ply(
     Raises:
         LogReadError: missing file, not a PLY file, unsupported layout, or truncated data.
     """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise LogReadError(f"{path}: cannot read ({error.strerror})") from None
-    try:
-        fmt, elements, body = _parse_header(raw)
-        vertices = _read_vertices(fmt, elements, body)
-        return structured_to_pointcloud(
-            vertices,
-            dtype=dtype,
-            remove_nans=remove_nans,
-            remove_zeros=remove_zeros,
-            source=str(path),
-        )
-    except (ValueError, KeyError, IndexError) as error:
-        raise LogReadError(f"{path}: invalid PLY file ({error})") from None
-    except GridMapError as error:
-        if str(path) in str(error):
-            raise LogReadError(str(error)) from None
-        raise LogReadError(f"{path}: {error}") from None
+    return read_point_file(
+        path,
+        "PLY",
+        _decode,
+        dtype=dtype,
+        remove_nans=remove_nans,
+        remove_zeros=remove_zeros,
+    )
+
+
+def _decode(raw: bytes) -> tuple[np.ndarray, int, None]:
+    fmt, elements, body = _parse_header(raw)
+    return _read_vertices(fmt, elements, body), 1, None
 
 
 def _parse_header(raw: bytes) -> tuple[str, list[_Element], bytes]:

@@ -11,14 +11,15 @@ same way.
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike
 
-from gridmap.errors import MessageConversionError
+from gridmap.errors import GridMapError, LogReadError, MessageConversionError
 from gridmap.io.typestore import make_header, time_to_ns
 
 logger = logging.getLogger(__name__)
@@ -271,6 +272,46 @@ def structured_to_pointcloud(
         height=int(height),
         width=int(width if width is not None else points.size // max(height, 1)),
     )
+
+
+def read_point_file(
+    path: str | Path,
+    kind: str,
+    decode: Callable[[bytes], tuple[np.ndarray, int, int | None]],
+    *,
+    dtype: DTypeLike | None = np.float32,
+    remove_nans: bool = True,
+    remove_zeros: bool = False,
+) -> PointCloud:
+    """Read a point-cloud file: ``decode`` turns its bytes into (structured points, height,
+    width), :func:`structured_to_pointcloud` does the rest (shared by the PCD and PLY readers).
+
+    Raises:
+        LogReadError: the file cannot be read, ``decode`` rejects it, or it has no x/y/z; one
+            line naming the file (``kind`` names the format).
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as error:
+        raise LogReadError(f"{path}: cannot read ({error.strerror})") from None
+    try:
+        points, height, width = decode(raw)
+        return structured_to_pointcloud(
+            points,
+            height=height,
+            width=width,
+            dtype=dtype,
+            remove_nans=remove_nans,
+            remove_zeros=remove_zeros,
+            source=str(path),
+        )
+    except (ValueError, KeyError, IndexError) as error:
+        raise LogReadError(f"{path}: invalid {kind} file ({error})") from None
+    except GridMapError as error:
+        if str(path) in str(error):
+            raise LogReadError(str(error)) from None
+        raise LogReadError(f"{path}: {error}") from None
 
 
 def _colors(view: np.ndarray, names: tuple[str, ...]) -> tuple[np.ndarray | None, tuple[str, ...]]:
