@@ -80,18 +80,23 @@ def cell_measurements(
     v = np.asarray(variances, dtype=np.float32)
     zmax = np.full(n_cells, -np.inf, dtype=np.float32)
     np.maximum.at(zmax, cells, zf)
-    band = np.maximum(v, np.float32(params.min_variance))
-    band *= np.float32(2.0 * thr * thr)
-    np.sqrt(band, out=band)
-    drop = zmax[cells] - zf
+    if float(v.max()) <= params.min_variance:  # common: every band is the floor's
+        band = np.float32(thr * np.sqrt(2.0 * params.min_variance))
+    else:
+        band = np.maximum(v, np.float32(params.min_variance))
+        band *= np.float32(2.0 * thr * thr)
+        np.sqrt(band, out=band)
+    drop = zmax[cells]
+    drop -= zf
     keep = drop <= band
-    count = np.bincount(cells, keep, minlength=n_cells)
-    touched = np.flatnonzero(count)
+    touched = np.flatnonzero(zmax > -np.inf)
     exact = v <= 0.0
-    v64 = v.astype(np.float64)
-    if exact.any():
-        v64[exact] = np.inf
-    inv = np.where(keep, 1.0 / v64, 0.0)
+    any_exact = bool(exact.any())
+    with np.errstate(divide="ignore"):
+        inv = 1.0 / v.astype(np.float64)
+    if any_exact:
+        inv[exact] = 0.0
+    inv[~keep] = 0.0
     info = np.bincount(cells, inv, minlength=n_cells)
     inv *= zf
     zsum = np.bincount(cells, inv, minlength=n_cells)
@@ -104,16 +109,15 @@ def cell_measurements(
     with np.errstate(divide="ignore", invalid="ignore"):
         meas_z = zsum[touched] / info[touched]
         meas_var = 1.0 / info[touched]
-    if exact.any():
+    if any_exact:
         sel = exact & keep
         n_exact = np.bincount(cells[sel], minlength=n_cells)[touched]
         z_exact = np.bincount(cells[sel], zf[sel], minlength=n_cells)[touched]
         has = n_exact > 0
         meas_z[has] = z_exact[has] / n_exact[has]
         meas_var[has] = 0.0
-    return CellMeasurements(
-        touched, meas_z, meas_var, lowest[touched].astype(np.float64), count[touched]
-    )
+    count = np.bincount(cells[keep], minlength=n_cells)[touched]
+    return CellMeasurements(touched, meas_z, meas_var, lowest[touched].astype(np.float64), count)
 
 
 def measurement_update(
