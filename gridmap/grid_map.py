@@ -689,51 +689,38 @@ class GridMap:
         return True
 
     def extend_to_include(self, other: GridMap) -> bool:
-        """Grow this map (keeping its data and cell alignment) so that it covers ``other``."""
+        """Grow this map (keeping its data and cell alignment) so that it covers ``other``.
+
+        Each side that ``other`` passes is moved out by the smallest whole number of cells that
+        covers it (grid_map rounds the new size half away from zero and realigns with a sign
+        error, which can leave parts of ``other`` and even of this map outside; see
+        docs/divergences.md). The start index becomes (0, 0).
+        """
         if not isinstance(other, GridMap):
             raise ValueError(f"other must be a GridMap, got {type(other).__name__}")
-        (px, py), (lx, ly) = self._position, self._length
-        (ox, oy), (olx, oly) = other._position, other._length
-        top_x, top_y = px + lx / 2.0, py + ly / 2.0
-        bottom_x, bottom_y = px - lx / 2.0, py - ly / 2.0
-        other_top_x, other_top_y = ox + olx / 2.0, oy + oly / 2.0
-        other_bottom_x, other_bottom_y = ox - olx / 2.0, oy - oly / 2.0
-        new_px, new_py, new_lx, new_ly = px, py, lx, ly
-        resize = False
-        if other_top_x > top_x:
-            new_px += (other_top_x - top_x) / 2.0
-            new_lx += other_top_x - top_x
-            resize = True
-        if other_top_y > top_y:
-            new_py += (other_top_y - top_y) / 2.0
-            new_ly += other_top_y - top_y
-            resize = True
-        if other_bottom_x < bottom_x:
-            new_px -= (bottom_x - other_bottom_x) / 2.0
-            new_lx += bottom_x - other_bottom_x
-            resize = True
-        if other_bottom_y < bottom_y:
-            new_py -= (bottom_y - other_bottom_y) / 2.0
-            new_ly += bottom_y - other_bottom_y
-            resize = True
-        if not resize:
+        if other._resolution == 0.0:
+            return True
+        if self._resolution == 0.0:
+            raise ValueError("extend_to_include() needs a geometry: call set_geometry() first")
+        r = self._resolution
+        position, length, grow = [], [], False
+        for axis in (0, 1):
+            p, half = self._position[axis], self._length[axis] / 2.0
+            o, other_half = other._position[axis], other._length[axis] / 2.0
+            top, bottom = p + half, p - half
+            other_top, other_bottom = o + other_half, o - other_half
+            # whole cells beyond each edge (a hair of tolerance for round-off in the division)
+            up = math.ceil((other_top - top) / r - 1e-9) if other_top > top else 0
+            down = math.ceil((bottom - other_bottom) / r - 1e-9) if other_bottom < bottom else 0
+            grow = grow or up > 0 or down > 0
+            position.append(p + (up - down) * r / 2.0)
+            length.append(self._length[axis] + (up + down) * r)
+        if not grow:
             return True
         old = self.copy()
-        r = self._resolution
-        self.set_geometry((new_lx, new_ly), r, (new_px, new_py))
-        # Align the new cells with the old ones (grid_map's arithmetic, kept as is).
-        pos = list(self._position)
-        for axis in (0, 1):
-            shift = math.fmod(pos[axis] - old._position[axis], r)
-            if abs(shift) < r / 2.0:
-                pos[axis] -= shift
-            else:
-                pos[axis] += r - shift
-            if self._size[axis] % 2 != old._size[axis] % 2:
-                pos[axis] += -math.copysign(r / 2.0, shift)
-        self._position = (pos[0], pos[1])
-        # Every cell is empty now, so grid_map's "skip valid cells" never triggers: copy all
-        # layers (NaN included) wherever the cell centre lies in the old map.
+        self.set_geometry(length, r, position)
+        # Every cell is empty now: copy all layers (NaN included) wherever the cell centre lies
+        # in the old map.
         x, y = self.cell_positions()
         idx, inside = old.get_indices(np.column_stack([x.ravel(), y.ravel()]))
         flat = np.flatnonzero(inside)

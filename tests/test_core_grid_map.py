@@ -538,15 +538,15 @@ def test_extend_to_include_hand_computed():
 
 
 def test_extend_to_include_keeps_cell_alignment():
-    m = make_map((1.0, 1.0), 0.25, (0.0, 0.0))
+    m = make_map((1.0, 1.0), 0.25, (0.0, 0.0))  # x, y ∈ (−0.5, 0.5]
     m["a"][:] = 7.0
     other = make_map((1.0, 1.0), 0.25, (1.1, -0.6))  # x ∈ (0.6, 1.6], y ∈ (−1.1, −0.1]
     m.extend_to_include(other)
-    # By hand (grid_map's arithmetic): length (2.1, 1.6) at (0.55, −0.3) → 8×6 cells; the centre
-    # snaps to the old lattice: (0.5, −0.25). (As in grid_map, rounding the size down leaves
-    # the last 0.1 m of `other` outside.)
-    assert m.size.tolist() == [8, 6]
-    assert np.allclose(m.position, (0.5, -0.25))
+    # By hand: +x side passes by 1.1 m = 4.4 cells → 5 cells (top 1.75); −y side by 0.6 m =
+    # 2.4 cells → 3 cells (bottom −1.25): 9 × 7 cells centred at (0.625, −0.375).
+    assert m.size.tolist() == [9, 7]
+    assert np.allclose(m.position, (0.625, -0.375))
+    assert m.is_inside((1.6, -1.1 + 1e-9))  # all of `other` is covered (grid_map: not)
     x, y = m.cell_positions()
     for v in (x, y):
         frac = np.abs((v - 0.125) / 0.25 - np.round((v - 0.125) / 0.25))
@@ -836,3 +836,44 @@ def test_add_data_from_matches_reference(a, b, extend, overwrite, copy_all, seed
     assert got.position.tolist() == expected.position.tolist()
     for name in got.layers:
         assert np.array_equal(got[name], expected[name], equal_nan=True), name
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.tuples(st.integers(1, 8), st.integers(1, 8), st.floats(-1, 1), st.floats(-1, 1)),
+    st.tuples(st.integers(1, 8), st.integers(1, 8), st.floats(-1, 1), st.floats(-1, 1)),
+    st.sampled_from([0.25, 0.1, 0.05, 0.3]),
+    st.integers(0, 1000),
+)
+def test_extend_to_include_keeps_every_cell(a, b, r, seed):
+    rng = np.random.default_rng(seed)
+    m = GridMap(["h", "c"])
+    m.set_geometry((a[0] * r, a[1] * r), r, (a[2], a[3]))
+    m.set_start_index((seed % a[0], (seed // 5) % a[1]))
+    for name in m.layers:
+        m[name][:] = rng.normal(size=tuple(m.size))
+    m["c"][rng.random(tuple(m.size)) < 0.3] = np.nan
+    other = GridMap(["h"])
+    other.set_geometry((b[0] * r, b[1] * r), r, (b[2], b[3]))
+    before = m.copy()
+    assert m.extend_to_include(other)
+    assert (m.size >= before.size).all()
+    # every old cell is still there, at the same place, with its values
+    x, y = before.cell_positions()
+    pts = np.column_stack([x.ravel(), y.ravel()])
+    idx, inside = m.get_indices(pts)
+    assert inside.all()
+    for name in m.layers:
+        assert np.array_equal(
+            m[name][idx[:, 0], idx[:, 1]], before[name].ravel(), equal_nan=True
+        ), name
+    # the new cells are empty, and cell centres stay on the old lattice
+    assert np.isfinite(m["h"]).sum() == before["h"].size
+    # and all of `other` is covered (up to round-off)
+    lo = np.maximum(m.position - m.length / 2, other.position - other.length / 2)
+    hi = np.minimum(m.position + m.length / 2, other.position + other.length / 2)
+    assert np.allclose(hi - lo, other.length)
+    nx, ny = m.cell_positions()
+    for new, old in ((nx, x), (ny, y)):
+        offset = (new - old.flat[0]) / r
+        assert np.abs(offset - np.round(offset)).max() < 1e-6
