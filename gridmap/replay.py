@@ -131,6 +131,7 @@ class ReplaySummary:
     undecodable_messages: int = 0
     skipped_poses: int = 0
     stream_error: str = ""
+    motion_updates: int = 0
     stage_seconds: dict[str, float] = field(default_factory=dict)
     outputs: dict[str, Path] = field(default_factory=dict)
     wall_seconds: float = 0.0
@@ -167,6 +168,10 @@ class ReplaySummary:
             out.append(f"  {self.undecodable_messages} messages could not be decoded")
         share = 100.0 * self.points_kept / self.points_in if self.points_in else 0.0
         out.append(f"points: {self.points_in} in, {self.points_kept} kept ({share:.1f} %)")
+        if self.motion_updates:
+            out.append(
+                f"motion-only updates (no cloud for 1/min_update_rate): {self.motion_updates}"
+            )
         out.append(
             f"maps fused: {self.maps_fused}"
             + (f", filter failures: {self.filter_failures}" if self.filter_failures else "")
@@ -418,6 +423,7 @@ class Replay:
         self.source_topics: set[str] = set()
         self._png_count = 0
         self._sensor_entities: dict[str, str | None] = {}
+        self.stamp_to_log = 0
 
     # -- set-up ----------------------------------------------------------------------------
 
@@ -789,6 +795,39 @@ class Replay:
                 return
             self.pending.popleft()
             self._process_cloud(head)
+        if log_time is not None:
+            self._motion_between_clouds(log_time, wait_ns)
+
+    def _motion_between_clouds(self, log_time: int, wait_ns: int) -> None:
+        """elevation_mapping's map update timer: without a cloud for 1/min_update_rate, run
+        the motion update alone (variances grow with the pose uncertainty) at that time.
+
+        Only once every cloud captured before that time has surely arrived (``wait_ns`` of log
+        time later), so no cloud is stamped before the map's last update.
+        """
+        if self.options.static or self.mapper is None or self.pending:
+            return
+        rate = float(getattr(self.mapper.config, "min_update_rate", 0.0) or 0.0)
+        last = getattr(self.mapper, "last_update_stamp", None)
+        latest = self._latest_pose_stamp()
+        if rate <= 0 or last is None or latest is None:
+            return
+        target = int(last) + round(_NS / rate)
+        # Stamps and log times may run on different clocks: compare through the last cloud's
+        # offset between the two.
+        if latest < target or log_time - (target + self.stamp_to_log) < wait_ns:
+            return
+        robot = self._robot_pose(target)
+        if isinstance(robot, str):
+            return
+        with self._timed("motion"):
+            stats = self.mapper.update_motion(robot[0], robot[1], target)
+        if getattr(stats, "skipped", ""):
+            return
+        self.summary.motion_updates += 1
+        if self.bag is not None:
+            with self._timed("bag"):
+                self._write_map("/elevation_map_raw", self.mapper.raw_map, target)
 
     def _robot_pose(self, stamp: int) -> tuple[np.ndarray, np.ndarray | None] | str:
         if self.options.static:
@@ -858,6 +897,7 @@ class Replay:
         summary.points_kept += kept
         summary.frames_used += 1
         self.last_stamp = item.stamp
+        self.stamp_to_log = item.log_time - item.stamp
         self.trajectory.append(base_to_map[:3, 3].copy())
         raw = self.mapper.raw_map
         if self.bag is not None:

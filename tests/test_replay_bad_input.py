@@ -269,3 +269,52 @@ def test_several_cloud_topics(tmp_path):
     assert result.exit_code == 0, result.output
     assert "cloud topic(s): /camera2/points (named in the mapping config)" in result.output
     assert "frames: 41 used" in result.output
+
+
+def test_gap_in_the_clouds_gets_motion_only_updates(tmp_path):
+    """No cloud from 3 s to 6 s: the map update timer (min_update_rate 2 Hz) runs the motion
+    update alone every 0.5 s, and the variance of the cells seen before the gap grows.
+
+    An update is run only once every cloud captured before it must have arrived (0.5 s of log
+    time later), so the one due at 5.75 s is overtaken by the cloud at 6.0 s: five updates."""
+    import numpy as np
+
+    gap = (T0 + 3 * 10**9, T0 + 6 * 10**9)
+    log = rewrite(
+        tmp_path / "gap.bag",
+        lambda t, s, raw: None if "points" in t and gap[0] <= s < gap[1] else raw,
+    )
+    code, out = run(str(log), "--config", str(CONFIG), "--bag", str(tmp_path / "out.bag"))
+    assert code == 0, out
+    assert "motion-only updates (no cloud for 1/min_update_rate): 5" in out
+    with AnyReader([tmp_path / "out.bag"]) as reader:
+        connection = next(c for c in reader.connections if c.topic == "/elevation_map_raw")
+        raw = {
+            t: reader.deserialize(d, connection.msgtype)
+            for _, t, d in reader.messages([connection])
+        }
+    step = 250_000_000
+    motion_stamps = [T0 + 2_750_000_000 + k * 500_000_000 for k in range(1, 6)]
+    assert sorted(raw) == sorted(
+        [T0 + k * step for k in range(41) if not gap[0] <= T0 + k * step < gap[1]] + motion_stamps
+    )
+
+    # The robot walked 1.2 m during the gap and the robot-centric map moved with it, so cells
+    # are compared by position.
+    def by_position(msg):
+        r = msg.info.resolution
+        nx, ny = round(msg.info.length_x / r), round(msg.info.length_y / r)
+        names = list(msg.layers)
+        buf = np.asarray(msg.data[names.index("variance")].data, np.float32).reshape(ny, nx).T
+        un = np.roll(buf, (-msg.outer_start_index, -msg.inner_start_index), axis=(0, 1))
+        i, j = np.nonzero(np.isfinite(un))
+        x = msg.info.pose.position.x + msg.info.length_x / 2 - r / 2 - r * i
+        y = msg.info.pose.position.y + msg.info.length_y / 2 - r / 2 - r * j
+        keys = np.round(np.stack([x, y], axis=1) / r).astype(int)
+        return {tuple(k): v for k, v in zip(keys, un[i, j], strict=True)}
+
+    old, new = by_position(raw[T0 + 2_750_000_000]), by_position(raw[motion_stamps[-1]])
+    common = sorted(set(old) & set(new))
+    assert len(common) > 500
+    growth = np.array([new[k] - old[k] for k in common])
+    assert np.median(growth) > 0
