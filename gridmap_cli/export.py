@@ -364,7 +364,7 @@ def _export_image(path: Path, options: dict[str, Any], outputs: _Outputs, chain:
     return f"{path} ({size[0]}x{size[1]} cells at {grid_map.resolution:g} m)"
 
 
-@click.command()
+@click.command(short_help="GridMap messages of a log (or an image) to PNG, a bag or .npz.")
 @click.argument("log", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--topic", help="GridMap topic to export (needed when the log has several).")
 @click.option(
@@ -430,6 +430,7 @@ def _export_image(path: Path, options: dict[str, Any], outputs: _Outputs, chain:
     nargs=2,
     type=float,
     default=None,
+    metavar="X Y",
     help="Image input: map centre X Y [m] (default 0 0).",
 )
 @click.option("--frame-id", default=None, help="Image input: frame of the map (default map).")

@@ -21,7 +21,7 @@ POINT_CLOUD = "sensor_msgs/msg/PointCloud2"
 _POINTFIELD_NAMES = {1: "i8", 2: "u8", 3: "i16", 4: "u16", 5: "i32", 6: "u32", 7: "f32", 8: "f64"}
 
 
-@click.command("info")
+@click.command("info", short_help="Topics, counts and time span of a log; GridMap details.")
 @click.argument("log", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
     "--msg-path",
@@ -59,6 +59,7 @@ def format_log_info(reader: Any, details: bool = True) -> str:
             f"{label:<14}{file.path} ({file.storage}{extra}, {file.message_count} msgs{note})"
         )
     storages = sorted({f.storage for f in files})
+    lines.append(f"{'Size:':<14}{_format_size(sum(_disk_size(f.path) for f in files))}")
     lines.append(f"{'ROS version:':<14}{reader.ros_version}")
     lines.append(f"{'Storage:':<14}{', '.join(storages)}")
     lines.append(f"{'Duration:':<14}{reader.duration / 1e9:.9f} s")
@@ -161,9 +162,9 @@ def point_cloud_summary(msg: Any) -> list[str]:
         for f in msg.fields
     )
     total = int(msg.height) * int(msg.width)
-    shape = f"{msg.height} x {msg.width} (organized)" if msg.height > 1 else f"{msg.width}"
+    shape = f"{msg.height} x {msg.width} = {total} (organized)" if msg.height > 1 else f"{total}"
     lines = [
-        f"points: {shape} = {total}, point_step {msg.point_step}, "
+        f"points: {shape}, point_step {msg.point_step}, "
         f"{'big' if msg.is_bigendian else 'little'}-endian, frame '{msg.header.frame_id}'",
         f"fields: {fields}",
     ]
@@ -198,6 +199,26 @@ def _cloud_file_summary(path: Path) -> str:
             f"z {low[2]:.3f}..{high[2]:.3f} m"
         )
     return "\n".join(lines)
+
+
+def _disk_size(path: Path) -> int:
+    """Bytes of a file, or of the files in a bag folder."""
+    try:
+        if path.is_dir():
+            return sum(p.stat().st_size for p in path.iterdir() if p.is_file())
+        return path.stat().st_size
+    except OSError:
+        return 0
+
+
+def _format_size(size: int) -> str:
+    """``ros2 bag info`` style: 1.5 MiB, 16.2 KiB, 512 B."""
+    value = float(size)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if value < 1024 or unit == "GiB":
+            return f"{size} B" if unit == "B" else f"{value:.1f} {unit}"
+        value /= 1024
+    return f"{size} B"  # pragma: no cover
 
 
 def _format_time(stamp: int) -> str:

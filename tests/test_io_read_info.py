@@ -23,6 +23,26 @@ def test_info_grid_map_demo(shared_data: Path) -> None:
     assert "size 40 x 120 cells, resolution 0.03 m" in out
     assert "frame 'map'" in out
     assert re.search(r"layers: elevation \(\d+ of 4800 finite\)", out)
+    assert "Size:         30.8 KiB" in out  # 31589 bytes / 1024
+
+
+def test_info_bag_folder_size_counts_its_files(tmp_path: Path, shared_data: Path) -> None:
+    folder = tmp_path / "bag"
+    folder.mkdir()
+    source = shared_data / "formats" / "rosbag2" / "sqlite3_talker"
+    total = 0
+    for name in ("metadata.yaml", "talker.db3"):
+        data = (source / name).read_bytes()
+        (folder / name).write_bytes(data)
+        total += len(data)
+    out = run(str(folder)).output
+    assert f"Size:         {total / 1024:.1f} KiB" in out
+
+
+def test_group_help_lists_whole_short_help() -> None:
+    out = CliRunner().invoke(cli, ["--help"]).output
+    assert "info      Topics, counts and time span of a log; GridMap details." in out
+    assert "export    GridMap messages of a log (or an image) to PNG, a bag or .npz." in out
 
 
 def test_info_luminar_point_clouds(shared_data: Path) -> None:
@@ -33,13 +53,15 @@ def test_info_luminar_point_clouds(shared_data: Path) -> None:
     assert "Duration:     7.588637635 s" in out
     assert re.search(r"/luminar_pointcloud\s+sensor_msgs/msg/PointCloud2\s+5 msgs", out)
     assert "fields: x:f32@0, y:f32@4, z:f32@8, intensity:f32@16" in out
-    assert "points: 35707 = 35707, point_step 32" in out
+    assert "points: 35707, point_step 32" in out
+    size = (shared_data / "real" / "luminar_lidar_odom.bag").stat().st_size
+    assert f"Size:         {size / 2**20:.1f} MiB" in out
 
 
 def test_info_ouster_mcap_and_no_details(shared_data: Path) -> None:
     path = str(shared_data / "real" / "ouster_os1_ros1.mcap")
     out = run(path).output
-    assert "64 x 2048 (organized) = 131072" in out
+    assert "points: 64 x 2048 = 131072 (organized), point_step 48" in out
     assert "Messages:     273" in out
     short = run(path, "--no-details")
     assert short.exit_code == 0
