@@ -233,3 +233,19 @@ def test_mcap_reads_with_the_mcap_package(tmp_path: Path) -> None:
     assert "transient_local" in channels["/elevation_map"].metadata["offered_qos_profiles"]
     assert summary.statistics.message_count == 4
     assert stamps == STAMPS
+
+
+@pytest.mark.parametrize("name", ["out.bag", "out_folder", "m.npz"])
+def test_output_below_a_file_names_the_file(tmp_path: Path, name: str) -> None:
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("a file, not a folder")
+    target = blocker / "sub" / name
+    with pytest.raises(OutputError) as info:
+        if name.endswith(".npz"):
+            with atomic_output(target) as tmp:
+                tmp.write_bytes(b"x")
+        else:
+            with BagWriter(target):
+                pass
+    assert str(info.value) == f"{target}: cannot write here ({blocker} is not a folder)"
+    assert blocker.read_text() == "a file, not a folder"

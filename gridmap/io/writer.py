@@ -120,7 +120,9 @@ def _temporary_folder(target: Path) -> Path:
         parent.mkdir(parents=True, exist_ok=True)
         return Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=parent))
     except OSError as error:
-        raise OutputError(f"{target}: cannot write here ({error.strerror or error})") from None
+        blocker = next((p for p in target.parents if p.exists() and not p.is_dir()), None)
+        reason = f"{blocker} is not a folder" if blocker else error.strerror or str(error)
+        raise OutputError(f"{target}: cannot write here ({reason})") from None
 
 
 @contextlib.contextmanager
