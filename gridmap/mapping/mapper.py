@@ -345,7 +345,6 @@ class ElevationMapper:
         cfg = self.config
         stamp = int(stamp)
         stats = UpdateStats(stamp=stamp)
-        tick = time.perf_counter()
         timings = stats.timings
         sensor_cfg: SensorProcessorConfig = cfg.sensor_processor_for(source)
 
@@ -472,7 +471,7 @@ class ElevationMapper:
             stats.skipped = "no valid points inside the map"
             self.summary["empty_cloud"] += 1
             timings["update"] = time.perf_counter() - t0
-            self._finish(stamp, stats, tick)
+            self._finish(stamp, stats)
             return stats
         heights = pts_map[2]
         if stats.points_in_map < len(cells):
@@ -508,10 +507,10 @@ class ElevationMapper:
             cfg.max_horizontal_variance,
         )
         timings["clean"] = time.perf_counter() - t0
-        self._finish(stamp, stats, tick)
+        self._finish(stamp, stats)
         return stats
 
-    def _finish(self, stamp: int, stats: UpdateStats, tick: float) -> None:
+    def _finish(self, stamp: int, stats: UpdateStats) -> None:
         if self.last_update_stamp is None or stamp > self.last_update_stamp:
             self.last_update_stamp = stamp
         self._raw.timestamp = int(self.last_update_stamp)
@@ -529,7 +528,6 @@ class ElevationMapper:
         for key in ("points_in", "points_in_map", "points_used", "cells_updated"):
             self.summary[key] += getattr(stats, key)
         self.summary["clouds"] += 1
-        del tick
 
     # -- visibility clean-up and fusion -------------------------------------------------------
 
