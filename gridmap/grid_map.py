@@ -426,6 +426,20 @@ class GridMap:
         max_x, min_x, max_y, min_y = cx + hx, cx - hx, cy + hy, cy - hy
         px = max(min(px, max_x - _EPS), min_x + _EPS)
         py = max(min(py, max_y - _EPS), min_y + _EPS)
+        # grid_map's absolute epsilon vanishes for coordinates beyond ±1 (e.g. min_x = −5): step
+        # such a position inwards by ulps until it is inside.
+        lx, ly = self._length
+        for _ in range(64):
+            if _g._within_map(px, py, lx, ly, cx, cy):
+                break
+            if not -((px - cx) - 0.5 * lx) < lx:
+                px = math.nextafter(px, cx)
+            if not -((py - cy) - 0.5 * ly) < ly:
+                py = math.nextafter(py, cy)
+            if not -((px - cx) - 0.5 * lx) >= 0.0:
+                px = math.nextafter(px, cx)
+            if not -((py - cy) - 0.5 * ly) >= 0.0:
+                py = math.nextafter(py, cy)
         return np.array((px, py), dtype=np.float64)
 
     # ---------------------------------------------------------------------------------------

@@ -877,3 +877,24 @@ def test_extend_to_include_keeps_every_cell(a, b, r, seed):
     for new, old in ((nx, x), (ny, y)):
         offset = (new - old.flat[0]) / r
         assert np.abs(offset - np.round(offset)).max() < 1e-6
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.tuples(st.floats(0.3, 20), st.floats(0.3, 20)),
+    st.sampled_from([0.01, 0.1, 0.3]),
+    st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)),
+    st.tuples(st.floats(-3, 3), st.floats(-3, 3)),
+)
+def test_closest_position_is_always_inside(length, resolution, position, offset):
+    # grid_map's absolute epsilon fails beyond ±1 m (e.g. min edge −5 + eps == −5, outside)
+    m = GridMap(["a"])
+    m.set_geometry(length, resolution, position)
+    query = m.position + np.asarray(offset) * m.length
+    closest = m.get_closest_position_in_map(query)
+    assert m.is_inside(closest)
+    assert m.get_index(closest) is not None
+    assert (
+        np.abs(closest - np.clip(query, *(m.position + np.outer((-1, 1), m.length / 2)))).max()
+        < 1e-9
+    )
