@@ -110,6 +110,7 @@ class ReplayOptions:
     stamps: str = "auto"
     pose_wait: float = 0.5
     rrd_max_points: int = 20_000
+    color_layer: str | None = None
     decimate: int = 1
     msg_paths: Sequence[Path | str] = ()
 
@@ -424,6 +425,7 @@ class Replay:
         self._png_count = 0
         self._sensor_entities: dict[str, str | None] = {}
         self.stamp_to_log = 0
+        self._missing_color_layers: set[str] = set()
 
     # -- set-up ----------------------------------------------------------------------------
 
@@ -1007,7 +1009,16 @@ class Replay:
 
         rec = self.rec
         set_time(rec, stamp)
-        log_grid_map(rec, "world/elevation_map", fused, "elevation")
+        color = self.options.color_layer or "elevation"
+        if color not in fused.layers:
+            if color not in self._missing_color_layers:
+                self._missing_color_layers.add(color)
+                self._warn(
+                    f"--color-layer {color} is not in the fused map "
+                    f"(layers: {', '.join(fused.layers)}); colouring by elevation"
+                )
+            color = "elevation"
+        log_grid_map(rec, "world/elevation_map", fused, "elevation", color)
         raw = self.mapper.raw_map
         log_grid_map(
             rec,

@@ -148,6 +148,11 @@ class ConsoleProgress(Progress):
     help="How far [s] a cloud may lie outside the poses and still use the nearest one.",
 )
 @click.option(
+    "--color-layer",
+    help="Layer that colours the fused map's mesh in --rrd (default: elevation; e.g. "
+    "upper_bound, color, or a layer the filter chain adds).",
+)
+@click.option(
     "--decimate",
     type=click.IntRange(1),
     default=1,
@@ -189,6 +194,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
     map_frame: str | None,
     base_frame: str | None,
     pose_tolerance: float,
+    color_layer: str | None,
     decimate: int,
     stamps: str,
     msg_path: tuple[Path, ...],
@@ -224,6 +230,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
         pose_tolerance=pose_tolerance,
         stamps=stamps,
         decimate=decimate,
+        color_layer=color_layer,
         msg_paths=msg_path,
     )
     err = sys.stderr

@@ -318,3 +318,14 @@ def test_gap_in_the_clouds_gets_motion_only_updates(tmp_path):
     assert len(common) > 500
     growth = np.array([new[k] - old[k] for k in common])
     assert np.median(growth) > 0
+
+
+def test_unknown_color_layer_falls_back_to_elevation(tmp_path):
+    result = CliRunner().invoke(
+        cli,
+        ["replay", "--rrd", str(tmp_path / "x.rrd"), "--color-layer", "nope", "--fuse-rate", "0"],
+    )
+    assert result.exit_code == 0, result.output
+    assert "--color-layer nope is not in the fused map" in result.output
+    assert "colouring by elevation" in result.output
+    assert (tmp_path / "x.rrd").is_file()
