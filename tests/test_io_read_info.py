@@ -70,14 +70,16 @@ def test_info_ouster_mcap_and_no_details(shared_data: Path) -> None:
 
 def test_info_reports_unreadable_topics(shared_data: Path) -> None:
     folder = shared_data / "formats" / "rosbag2" / "mcap_wrong_rmw_test"
-    result = run(str(next(folder.glob("*.mcap"))))
-    assert result.exit_code == 0, result.output
-    assert re.search(
-        r"/test_topic\s+test_msgs/msg/BasicTypes\s+3 msgs\s+wrong_format\s+\[UNREADABLE\]",
-        result.output,
-    )
-    assert "Unreadable topics:" in result.output
-    assert "/array_topic: serialization format 'wrong_format' is not supported" in result.output
+    for target in (next(folder.glob("*.mcap")), folder):  # the folder through its storage file
+        result = run(str(target))
+        assert result.exit_code == 0, result.output
+        assert re.search(
+            r"/test_topic\s+test_msgs/msg/BasicTypes\s+3 msgs\s+wrong_format\s+\[UNREADABLE\]",
+            result.output,
+        )
+        assert "Unreadable topics:" in result.output
+        assert "/array_topic: serialization format 'wrong_format' is not supported" in result.output
+    assert "metadata.yaml not used: Serialization format {'wrong_format'}" in result.output
 
 
 def test_info_service_events_bag(shared_data: Path) -> None:
@@ -99,7 +101,6 @@ def test_info_bad_inputs_exit_1_with_one_line(tmp_path: Path, shared_data: Path)
         tmp_path / "missing.bag",
         junk,
         cut,
-        shared_data / "formats" / "rosbag2" / "mcap_wrong_rmw_test",
     ):
         result = run(str(path))
         assert result.exit_code == 1

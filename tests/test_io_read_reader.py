@@ -52,12 +52,13 @@ def test_grid_map_demo_bag(shared_data: Path) -> None:
 def test_rosbag2_corpus_opens_or_fails_clearly(shared_data: Path, name: str) -> None:
     path = shared_data / "formats" / "rosbag2" / name
     if name == "mcap_wrong_rmw_test":
-        with pytest.raises(LogReadError, match=r"mcap_wrong_rmw_test.*wrong_format"):
-            open_log(path)
-        # the bare storage file opens; its topics are reported unreadable
-        with open_log(next(path.glob("*.mcap"))) as log:
-            assert set(log.unreadable) == {"/test_topic", "/array_topic"}
-            assert all("wrong_format" in r for r in log.unreadable.values())
+        # rosbags refuses the folder's metadata; its storage file opens, the folder through it,
+        # and the topics are reported unreadable
+        for target in (path, next(path.glob("*.mcap"))):
+            with open_log(target) as log:
+                assert set(log.unreadable) == {"/test_topic", "/array_topic"}
+                assert all("wrong_format" in r for r in log.unreadable.values())
+                assert log.message_count == 7
         return
     with open_log(path) as log:
         assert log.ros_version == 2
@@ -140,6 +141,36 @@ def test_truncated_bags_raise_one_line_errors(shared_data: Path, tmp_path: Path)
             assert str(broken) in text
             assert "\n" not in text
             assert "truncated" in text
+
+
+def test_folder_with_unusable_metadata_reads_its_storage_files(
+    sample_logs: Path, tmp_path: Path
+) -> None:
+    source = sample_logs / "sample_walk_mcap"
+    with open_log(source) as log:
+        expected = [(m.topic, m.log_time) for m in log.messages()]
+    metadata = (source / "metadata.yaml").read_text()
+    storage = (source / "sample_walk_mcap.mcap").read_bytes()
+    cases = {
+        "not_rosbag2": "just: [a, list]\n",
+        "names_a_missing_file": metadata.replace("sample_walk_mcap.mcap", "gone.mcap"),
+    }
+    for name, text in cases.items():
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "metadata.yaml").write_text(text)
+        (folder / "sample_walk_mcap.mcap").write_bytes(storage)
+        with open_log(folder) as log:
+            assert [(m.topic, m.log_time) for m in log.messages()] == expected
+            (file,) = log.files
+            assert file.note.startswith("metadata.yaml not used: ")
+    assert "gone.mcap" in file.note
+    # metadata without any storage file is still an error
+    empty = tmp_path / "only_metadata"
+    empty.mkdir()
+    (empty / "metadata.yaml").write_text(metadata)
+    with pytest.raises(LogReadError, match=r"only_metadata: .*missing"):
+        open_log(empty)
 
 
 def test_truncated_mcap_reads_the_complete_chunks(sample_logs: Path, tmp_path: Path) -> None:

@@ -701,12 +701,28 @@ def _open_sources(path: Path) -> list[_Source]:
     if not path.exists():
         raise LogReadError(f"{path}: no such file or folder")
     if path.is_dir():
-        cut = [p for p in sorted(path.glob("*.mcap")) if not _mcap_complete(p)]
+        files = sorted(p for p in path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
+        cut = [p for p in files if p.suffix == ".mcap" and not _mcap_complete(p)]
         if (path / "metadata.yaml").is_file() and not cut:
-            return [_RosbagsSource(path, 2)]
+            try:
+                return [_RosbagsSource(path, 2)]
+            except LogReadError as error:
+                if not files:
+                    raise
+                # e.g. a metadata.yaml rosbags rejects, or one naming files that are gone:
+                # the storage files themselves still hold the messages
+                reason = str(error).removeprefix(f"{path}: ")
+                reason = reason.removeprefix("cannot read ROS 2 bag: ").rstrip(".")
+                logger.warning(
+                    "%s: metadata.yaml not used (%s); reading its storage files", path, reason
+                )
+                sources = [source for file in files for source in _open_sources(file)]
+                for source in sources:
+                    note = f"metadata.yaml not used: {reason}"
+                    source.note = f"{source.note}; {note}" if source.note else note
+                return sources
         if cut:
             logger.warning("%s: %s truncated; reading its storage files", path, cut[0].name)
-        files = sorted(p for p in path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
         if not files:
             raise LogReadError(f"{path}: not a ROS 2 bag folder (no metadata.yaml, no .mcap/.db3)")
         logger.info("%s has no metadata.yaml; reading its %d storage files", path, len(files))
