@@ -428,22 +428,23 @@ def bound_position_to_range(
     return _position_array(*_bound_position(px, py, lx, ly, cx, cy))
 
 
+def _bound_axis(p: float, length: float, c: float) -> float:
+    half = 0.5 * length
+    shifted = p - c + half
+    epsilon = 10.0 * _EPS
+    if abs(p) > 1.0:
+        epsilon *= abs(p)
+    if shifted <= 0:
+        shifted = epsilon
+    elif shifted >= length:
+        shifted = length - epsilon
+    return shifted + c - half  # also inside: grid_map round-trips the position (exact order)
+
+
 def _bound_position(
     px: float, py: float, lx: float, ly: float, cx: float, cy: float
 ) -> tuple[float, float]:
-    out = []
-    for p, length, c in ((px, lx, cx), (py, ly, cy)):
-        half = 0.5 * length
-        shifted = p - c + half
-        epsilon = 10.0 * _EPS
-        if abs(p) > 1.0:
-            epsilon *= abs(p)
-        if shifted <= 0:
-            shifted = epsilon
-        elif shifted >= length:
-            shifted = length - epsilon
-        out.append(shifted + c - half)
-    return out[0], out[1]
+    return _bound_axis(px, lx, cx), _bound_axis(py, ly, cy)
 
 
 def _bound_inside(
