@@ -35,6 +35,11 @@ class _Ref:
         self.r = resolution
         self.cx, self.cy = centre
 
+    def at(self, i, j):
+        """getLayerValue / bindIndexToRange: indices clamped to the map (unmoved map)."""
+        n0, n1 = self.f.shape
+        return self.f[min(max(i, 0), n0 - 1), min(max(j, 0), n1 - 1)]
+
     def index(self, x, y):
         i = int(-((x - 0.5 * self.lx) - self.cx) / self.r)
         j = int(-((y - 0.5 * self.ly) - self.cy) / self.r)
@@ -73,7 +78,7 @@ class _Ref:
             return 0.5 * float(np.array([1.0, t, t * t, t**3]) @ (KEYS @ np.asarray(values)))
 
         # stencil offsets -1, 0, 1, 2 along +x are indices i+1, i, i-1, i-2 (same along y)
-        rows = [[self.f[i - a, j - b] for a in (-1, 0, 1, 2)] for b in (-1, 0, 1, 2)]
+        rows = [[self.at(i - a, j - b) for a in (-1, 0, 1, 2)] for b in (-1, 0, 1, 2)]
         return float(np.float32(conv(ty, [conv(tx, row) for row in rows])))
 
     def cubic(self, x, y):
@@ -82,30 +87,36 @@ class _Ref:
         # origin (bottom-left) of the unit square: the corner with the smaller x and y
         i0 = i if x > px else i + 1
         j0 = j if y > py else j + 1
-        f = self.f
+        n0, n1 = self.f.shape
+
+        def clamp(a, b):
+            return min(max(a, 0), n0 - 1), min(max(b, 0), n1 - 1)
+
+        f = self.at
 
         def dfx(a, b):
-            return (f[a - 1, b] - f[a + 1, b]) / 2.0
+            return (f(a - 1, b) - f(a + 1, b)) / 2.0
 
         def dfy(a, b):
-            return (f[a, b - 1] - f[a, b + 1]) / 2.0
+            return (f(a, b - 1) - f(a, b + 1)) / 2.0
 
         def dfxy(a, b):
-            return (f[a - 1, b - 1] - f[a - 1, b + 1] - f[a + 1, b - 1] + f[a + 1, b + 1]) / 4.0
+            return (f(a - 1, b - 1) - f(a - 1, b + 1) - f(a + 1, b - 1) + f(a + 1, b + 1)) / 4.0
 
-        corners = [(i0, j0), (i0, j0 - 1), (i0 - 1, j0), (i0 - 1, j0 - 1)]  # (x,y)=00,01,10,11
+        # (x, y) = 00, 01, 10, 11; bindIndicesToRange clamps the corners themselves
+        corners = [clamp(i0, j0), clamp(i0, j0 - 1), clamp(i0 - 1, j0), clamp(i0 - 1, j0 - 1)]
 
         def block(g):
             v = [g(a, b) for a, b in corners]
             return np.array([[v[0], v[1]], [v[2], v[3]]])
 
         values = np.zeros((4, 4))
-        values[:2, :2] = block(lambda a, b: f[a, b])
+        values[:2, :2] = block(f)
         values[:2, 2:] = block(dfy)
         values[2:, :2] = block(dfx)
         values[2:, 2:] = block(dfxy)
         coeffs = BICUBIC @ (values @ BICUBIC.T)
-        ox, oy = self.position(i0, j0)
+        ox, oy = self.position(*corners[0])  # computeNormalizedCoordinates(bottomLeft_)
         tx, ty = (x - ox) / self.r, (y - oy) / self.r
         value = np.array([1.0, tx, tx * tx, tx**3]) @ coeffs @ np.array([1.0, ty, ty * ty, ty**3])
         return float(np.float32(value))
@@ -173,3 +184,40 @@ def test_values_on_cell_centres_and_half_cells(method):
                 got = m.at_position("z", (px, py), method=method)
                 _assert_same_float(got, want, f"{method} at ({px!r}, {py!r})")
     assert math.isfinite(want)
+
+
+@pytest.mark.parametrize("method", ["cubic_convolution", "cubic"])
+@pytest.mark.parametrize("seed", [0, 3])
+def test_cubic_values_up_to_the_edges_of_an_unmoved_map(method, seed):
+    # grid_map_core's CubicInterpolation.cpp clamps stencil indices to the map
+    # (bindIndexToRange / getLayerValue); on an unmoved map that is exactly what we do.
+    m, ref, rng = _setup(seed)
+    points = _interior_points(ref, rng, 400, 0)
+    want = [getattr(ref, method)(x, y) for x, y in points]
+    got = m.at_positions("z", points, method=method)
+    for k, (x, y) in enumerate(points):
+        _assert_same_float(got[k], want[k], f"{method} at ({x!r}, {y!r})")
+
+
+@pytest.mark.parametrize("method", ["cubic_convolution", "cubic"])
+def test_nan_in_cubic_stencil_falls_back_to_linear(method):
+    # atPosition: a non-finite cubic result falls through to INTER_LINEAR. Cell (i-2, j+1) is
+    # outside the linear method's 2x2 block but can be in the cubic stencils.
+    m, ref, rng = _setup(9)
+    data = m["z"]
+    fallbacks = 0
+    for x, y in _interior_points(ref, rng, 60, 3):
+        i, j = ref.index(x, y)
+        saved = float(data[i - 2, j + 1])
+        data[i - 2, j + 1] = np.nan
+        ref.f[i - 2, j + 1] = np.nan
+        cubic_ref = getattr(ref, method)(x, y)
+        got = m.at_position("z", (x, y), method=method)
+        if math.isfinite(cubic_ref):  # the cell is not in this method's stencil here
+            _assert_same_float(got, cubic_ref, method)
+        else:
+            fallbacks += 1
+            _assert_same_float(got, ref.linear(x, y), f"{method} -> linear")
+        data[i - 2, j + 1] = saved
+        ref.f[i - 2, j + 1] = saved
+    assert fallbacks >= 10
