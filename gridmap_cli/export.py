@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import re
 from collections.abc import Iterator, Sequence
 from contextlib import ExitStack
@@ -474,8 +475,9 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
     extras = outputs.occupancy_grid or outputs.pointcloud or outputs.foxglove_grid
     if extras and outputs.bag is None:
         raise click.UsageError("--occupancy-grid, --pointcloud and --foxglove-grid need --bag")
-    chain = _load_filters(options["filters_file"])
     is_image = len(log) == 1 and log[0].suffix.lower() in IMAGE_SUFFIXES
+    _check_numbers(options, is_image)
+    chain = _load_filters(options["filters_file"])
     try:
         if is_image:
             what = _export_image(log[0], options, outputs, chain)
@@ -486,6 +488,22 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
     except GridMapError:
         raise
     _report(what, outputs)
+
+
+def _check_numbers(options: dict[str, Any], is_image: bool) -> None:
+    """Reject NaN / infinite numbers and a --min/--max range that would give a blank picture."""
+    for name in ("value_min", "value_max", "resolution"):
+        value = options.get(name)
+        if value is not None and not math.isfinite(value):
+            flag = "--" + name.removeprefix("value_")
+            raise click.UsageError(f"{flag} {value} is not a finite number")
+    low, high = options.get("value_min"), options.get("value_max")
+    if not is_image and low is not None and high is not None and not low < high:
+        # for an image --min > --max inverts the heights (as grid_map allows); for a map's
+        # grey levels it would map every value to black
+        raise click.UsageError(f"--min {low:g} must be below --max {high:g}")
+    if is_image and len(options.get("layer") or ()) > 1:
+        raise click.UsageError("an image gives one layer: give --layer once (its name)")
 
 
 def _report(what: str, outputs: _Outputs) -> None:

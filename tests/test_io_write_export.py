@@ -344,3 +344,38 @@ def test_latched_topics_stay_latched(tmp_path: Path) -> None:
     assert _run(plain, "--bag", tmp_path / "three.bag").exit_code == 0
     with AnyReader([tmp_path / "three.bag"]) as reader:
         assert [c.ext.latching for c in reader.connections] == [0]
+
+
+def test_bad_numbers_are_refused_before_anything_is_written(
+    multi_log: Path, shared_data: Path, tmp_path: Path
+) -> None:
+    png = tmp_path / "png"
+    for args, message in (
+        (("--min", "1", "--max", "0"), "--min 1 must be below --max 0"),
+        (("--min", "0.5", "--max", "0.5"), "--min 0.5 must be below --max 0.5"),
+        (("--min", "nan", "--max", "1"), "--min nan is not a finite number"),
+        (("--max", "inf"), "--max inf is not a finite number"),
+    ):
+        result = _run(multi_log, "--topic", "/b", "--png", png, *args)
+        assert result.exit_code == 2 and message in result.output, result.output
+    assert not png.exists()
+    # an inverted range on a log would have painted every cell black; a valid one does not
+    assert (
+        _run(multi_log, "--topic", "/b", "--png", png, "--min", "0", "--max", "30").exit_code == 0
+    )
+    with Image.open(png / "elevation.png") as pil:
+        assert len(np.unique(np.asarray(pil))) > 20
+
+    terrain = shared_data / "real" / "grid_map_terrain.png"
+    base = (terrain, "--min", "0", "--max", "1", "--npz", tmp_path / "t.npz")
+    result = _run(*base, "--resolution", "inf")
+    assert result.exit_code == 2 and "--resolution inf is not a finite number" in result.output
+    result = _run(*base, "--resolution", "0.1", "--layer", "a", "--layer", "b")
+    assert result.exit_code == 2 and "give --layer once" in result.output
+    assert not (tmp_path / "t.npz").exists()
+    # for an image an inverted range is grid_map's inverted height mapping: white → --max
+    inverted = (terrain, "--resolution", "0.1", "--min", "1", "--max", "0")
+    assert _run(*inverted, "--npz", tmp_path / "inv.npz").exit_code == 0
+    (m,) = load_npz(tmp_path / "inv.npz")
+    expected = grid_map_from_image(terrain, 0.1, 1.0, 0.0)
+    np.testing.assert_array_equal(m.get_unwrapped("elevation"), expected.get_unwrapped("elevation"))
