@@ -284,20 +284,15 @@ def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> 
     i = ci[sel]
     j = cj[sel]
     result.elevation[i, j] = mean
-    row = weight[:, 0] if weight.shape[1] == 1 else None
-    result.lower_bound[i, j] = _tail_quantile(
-        padded["low"][flat], w, valid, total, 0.01, shared_weight=row
-    )
-    result.upper_bound[i, j] = _tail_quantile(
-        padded["up"][flat], w, valid, total, 0.99, shared_weight=row
-    )
+    result.lower_bound[i, j] = _tail_quantile(padded["low"][flat], w, valid, total, 0.01)
+    result.upper_bound[i, j] = _tail_quantile(padded["up"][flat], w, valid, total, 0.99)
     if result.variance is not None:
         var = np.where(valid, padded["var"][flat], 0.0)
         second = (w * (var + means**2)).sum(axis=0) / total
         result.variance[i, j] = np.maximum(second - mean**2, 0.0)
 
 
-_VALUE_BITS = 42
+_TAIL_STEPS = 3  # distinct values walked before the remaining columns are sorted
 
 
 def _tail_quantile(
@@ -306,45 +301,67 @@ def _tail_quantile(
     valid: np.ndarray,
     total: np.ndarray,
     prob: float,
-    *,
-    shared_weight: np.ndarray | None = None,
 ) -> np.ndarray:
     """Weighted-ECDF quantile of (S, M) columns for a probability in a tail (1 %, 99 %).
 
-    There the quantile only involves the two smallest (or largest) distinct values and the
-    weights of their ties: for the lower tail it lies between the smallest and the second
-    smallest value when the second's weight is at least ``prob`` of the weight above the
-    smallest; likewise for the upper tail. Columns where that does not hold are sorted.
+    Walks the distinct values from the near end (smallest for the lower tail, largest for the
+    upper) with their merged weights until the cumulative probability crosses ``prob``, then
+    interpolates linearly — the same result as sorting (elevation_mapping's definition), in a few
+    masked min/max passes.
     """
     lower = prob < 0.5
     inf = np.inf
     v_lo = np.where(valid, values, inf)
-    m1 = v_lo.min(axis=0)
-    w_min = (w * (v_lo == m1)).sum(axis=0)  # weight of the smallest value (probability 0)
+    smallest = v_lo.min(axis=0)
+    w_min = (w * (v_lo == smallest)).sum(axis=0)  # weight of the smallest value (probability 0)
     denom = total - w_min
+    m = values.shape[1]
+    out = np.empty(m)
+    cols = np.arange(m)
+    if lower:
+        v = v_lo
+        prev, p_prev, cum = smallest, np.zeros(m), np.zeros(m)
+    else:
+        v = np.where(valid, values, -inf)
+        prev = v.max(axis=0)
+        p_prev = np.ones(m)
+        cum = (w * (v == prev)).sum(axis=0)  # weight at and above ``prev``
+    all_values, all_w, all_valid = values, w, valid
     with np.errstate(divide="ignore", invalid="ignore"):
-        if lower:
-            m2 = np.where(v_lo > m1, v_lo, inf).min(axis=0)
-            w2 = (w * (v_lo == m2)).sum(axis=0)
-            p2 = w2 / denom
-            out = m1 + prob * (m2 - m1) / p2
-            single = ~np.isfinite(m2)
-            ok = single | (p2 >= prob)
-            out = np.where(single, m1, out)
+        for _ in range(_TAIL_STEPS):
+            if lower:
+                nxt = np.where(v > prev, v, inf).min(axis=0)
+            else:
+                nxt = np.where(v < prev, v, -inf).max(axis=0)
+            single = ~np.isfinite(nxt)  # no further value: the quantile is ``prev``
+            w_next = (w * (v == nxt)).sum(axis=0)
+            if lower:
+                p_next = (cum + w_next) / denom
+                hit = p_next >= prob
+                q = prev + (prob - p_prev) * (nxt - prev) / (p_next - p_prev)
+            else:
+                p_next = 1.0 - cum / denom  # probability of ``nxt``
+                hit = p_next < prob
+                q = nxt + (prob - p_next) * (prev - nxt) / (p_prev - p_next)
+            q = np.where(single, prev, q)
+            done = hit | single
+            out[cols[done]] = q[done]
+            if done.all():
+                break
+            keep = ~done
+            cols, v, w = cols[keep], v[:, keep], w[:, keep]
+            denom = denom[keep]
+            cum = cum[keep] + w_next[keep]
+            prev, p_prev = nxt[keep], p_next[keep]
         else:
-            v_hi = np.where(valid, values, -inf)
-            top1 = v_hi.max(axis=0)
-            w_top = (w * (v_hi == top1)).sum(axis=0)
-            top2 = np.where(v_hi < top1, v_hi, -inf).max(axis=0)
-            p_second = 1.0 - w_top / denom  # cumulative probability of the second largest
-            out = top2 + (prob - p_second) * (top1 - top2) / (1.0 - p_second)
-            single = ~np.isfinite(top2)
-            ok = single | (p_second < prob)
-            out = np.where(single, top1, out)
-    if not ok.all():
-        bad = np.flatnonzero(~ok)
-        out[bad] = _packed_quantile(values[:, bad], w[:, bad], valid[:, bad], prob, shared_weight)
+            # many small weights near the tail: sort what is left
+            out[cols] = _packed_quantile(
+                all_values[:, cols], all_w[:, cols], all_valid[:, cols], prob
+            )
     return out
+
+
+_VALUE_BITS = 42
 
 
 def _packed_quantile(
