@@ -200,9 +200,17 @@ def test_target_region_equals_the_whole_map_there():
     assert np.isnan(part.elevation[~target]).all()
 
 
-def test_bounds_match_the_original_ecdf_on_a_random_map():
-    """Lower/upper bounds of the vectorized fusion = per-cell ECDF quantiles (reference class)."""
+@pytest.mark.parametrize("tail_steps", [0, 1, 3])
+def test_bounds_match_the_original_ecdf_on_a_random_map(tail_steps, monkeypatch):
+    """Lower/upper bounds of the vectorized fusion = per-cell ECDF quantiles (reference class).
+
+    ``tail_steps`` 0 sends every cell through the sorting path, 1 and 3 mix both paths.
+    """
     from scipy.special import ndtr
+
+    from gridmap.mapping import fusion
+
+    monkeypatch.setattr(fusion, "_TAIL_STEPS", tail_steps)
 
     rng = np.random.default_rng(12)
     a = _arrays(n0=8, n1=9)
