@@ -61,6 +61,7 @@ import click
     help="Ray-march step [m]; larger is faster, coarser at edges.",
 )
 @click.option("--no-noise", is_flag=True, help="Exact depth (no structured-light noise).")
+@click.option("--color", is_flag=True, help="RGB-D: clouds carry the terrain's colour (rgb field).")
 @click.option("--overwrite", is_flag=True, help="Replace OUT if it exists.")
 def simulate(  # noqa: PLR0917 - one parameter per CLI option
     out: Path,
@@ -73,6 +74,7 @@ def simulate(  # noqa: PLR0917 - one parameter per CLI option
     seed: int,
     march_step: float,
     no_noise: bool,
+    color: bool,
     overwrite: bool,
 ) -> None:
     """Simulate a legged robot walking over steps, a gap, a ramp and rocks, and write OUT.
@@ -96,6 +98,7 @@ def simulate(  # noqa: PLR0917 - one parameter per CLI option
         pose_rate=pose_rate,
         seed=seed,
         march_step=march_step,
+        color=color,
         **kwargs,
     )
     interactive = sys.stderr.isatty()

@@ -165,8 +165,11 @@ def test_bag_holds_raw_map_per_update_and_fused_maps(replayed):
     lower, upper = final["layers"]["lower_bound"], final["layers"]["upper_bound"]
     ok = np.isfinite(elevation) & np.isfinite(lower) & np.isfinite(upper)
     assert ok.sum() > 3000
-    assert np.all(lower[ok] <= elevation[ok] + 1e-4)
-    assert np.all(elevation[ok] <= upper[ok] + 1e-4)
+    # The fused elevation is the weighted mean, the bounds the 1 % / 99 % weighted quantiles:
+    # a neighbour with under 1 % of the weight far below (above) the rest can pull the mean out
+    # of the band, so a handful of cells may lie outside; almost all must lie inside.
+    outside = (lower[ok] > elevation[ok] + 1e-4) | (elevation[ok] > upper[ok] + 1e-4)
+    assert outside.mean() < 0.001
 
 
 def test_fused_map_matches_ground_truth(replayed):
@@ -310,3 +313,28 @@ def test_time_window_and_png_every(tmp_path):
     assert every_second == ["00002", "00004"]
     assert (tmp_path / "png" / "00002" / "elevation_grey16.png").is_file()
     assert (tmp_path / "png" / "elevation.png").is_file()
+
+
+def test_colors_survive_cloud_to_map_to_png(replayed):
+    """The sample clouds carry the terrain's colours (PCL rgb); the fused color layer (packed
+    0xRRGGBB in the float's bits) holds them unchanged, and color.png shows the same pixels."""
+    final = decode_grid_map(read_topic(replayed["bag"], "/elevation_map")[-1][1])
+    packed = final["layers"]["color"]
+    seen = np.isfinite(final["layers"]["elevation"]) & np.isfinite(packed)
+    bits = packed[seen].view(np.uint32)
+    rgb = np.stack([(bits >> 16) & 255, (bits >> 8) & 255, bits & 255], axis=1)
+    palette = {
+        (194, 178, 128),
+        (160, 160, 175),
+        (140, 140, 155),
+        (120, 120, 135),
+        (90, 140, 90),
+        (40, 40, 40),
+        (105, 100, 95),
+    }
+    in_palette = np.array([tuple(c) in palette for c in rgb.tolist()])
+    assert seen.sum() > 3000
+    assert in_palette.mean() > 0.99  # colours are taken, not blended
+    image = np.asarray(Image.open(replayed["png"] / "color.png"))
+    assert image.shape[:2] == tuple(final["size"])
+    np.testing.assert_array_equal(image[seen][:, :3], rgb)

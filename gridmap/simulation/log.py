@@ -75,6 +75,7 @@ class SimulationConfig:
     ground_truth_resolution: float = 0.02
     ground_truth_length: tuple[float, float] = (7.0, 3.0)
     ground_truth_position: tuple[float, float] = (2.5, 0.0)
+    color: bool = False  # an RGB-D camera: clouds carry the terrain's colour (PCL rgb field)
 
     def camera(self) -> DepthCamera:
         """The depth camera this configuration describes."""
@@ -270,7 +271,15 @@ def write_simulated_log(
             optical_to_world = trajectory.true_transform(t) @ base_to_optical
             depth = camera.render_depth(height_field, optical_to_world, rng, max_height)
             points = camera.depth_to_points(depth, rng).astype(np.float32)
-            cloud = array_to_pointcloud2(store, points, frame_id=OPTICAL_FRAME, stamp=stamp)
+            colors = None
+            if cfg.color:
+                # Colour where the ray truly hit (before noise): world point of each pixel.
+                rays = camera.pixel_rays() @ optical_to_world[:3, :3].T
+                hit = optical_to_world[:3, 3] + np.nan_to_num(depth.reshape(-1))[:, None] * rays
+                colors = terrain.color(hit[:, 0], hit[:, 1]).reshape(-1, 3)
+            cloud = array_to_pointcloud2(
+                store, points, frame_id=OPTICAL_FRAME, stamp=stamp, colors=colors
+            )
             bag.write(CLOUD_TOPIC, log_time, cloud)
             if progress is not None:
                 progress(k + 1, n_frames)

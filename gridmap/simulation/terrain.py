@@ -109,6 +109,26 @@ class Terrain:
 
     __call__ = height
 
+    def color(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Surface colour (..., 3) uint8 at world (x, y): sand floor, grey steps (darker
+        higher up), green ramp, dark gap floor, brown-grey rocks."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+        rgb = np.empty((*x.shape, 3), dtype=np.uint8)
+        rgb[...] = (194, 178, 128)
+        for k, (x_start, _) in enumerate(self.steps):
+            shade = max(0, 160 - 20 * k)
+            rgb[x >= x_start] = (shade, shade, shade + 15)
+        if self.ramp is not None:
+            rgb[x >= self.ramp[0]] = (90, 140, 90)
+            rgb[x >= self.ramp[1]] = (194, 178, 128)
+        if self.gap is not None:
+            rgb[(x >= self.gap[0]) & (x < self.gap[1])] = (40, 40, 40)
+        on_rock = np.zeros(x.shape, dtype=bool)
+        for rock in self.rocks:
+            on_rock |= rock.height(x, y) > 1e-3
+        rgb[on_rock] = (105, 100, 95)
+        return rgb
+
     def discontinuities(self) -> list[float]:
         """x positions of vertical edges (risers and gap walls), where cell errors concentrate."""
         edges = [x for x, _ in self.steps]
