@@ -137,17 +137,41 @@ def grid_map_summary(msg: Any) -> list[str]:
         f"start index ({msg.outer_start_index}, {msg.inner_start_index})",
     ]
     cells = size[0] * size[1]
-    layers = []
+    finite: dict[str, int] = {}
+    problems = []
     for index, layer in enumerate(msg.layers):
-        if index < len(msg.data):
-            values = np.asarray(msg.data[index].data)
-            finite = int(np.isfinite(values).sum())
-            note = "" if values.size == cells else f", {values.size} values for {cells} cells!"
-            layers.append(f"{layer} ({finite} of {values.size} finite{note})")
-        else:
-            layers.append(f"{layer} (no data)")
-    lines.append(f"layers: {', '.join(layers) or 'none'}")
+        if index >= len(msg.data):
+            problems.append(f"{layer}: no data")
+            continue
+        values = np.asarray(msg.data[index].data)
+        finite[layer] = int(np.isfinite(values).sum())
+        if values.size != cells:
+            problems.append(f"{layer}: {values.size} values for {cells} cells!")
+    lines.extend(_wrapped(f"layers ({len(msg.layers)}): ", list(msg.layers)))
+    counts = set(finite.values())
+    if len(counts) == 1:
+        every = " in every layer" if len(finite) > 1 else ""
+        lines.append(f"finite cells: {counts.pop()} of {cells}{every}")
+    elif finite:
+        items = [f"{name} {count}" for name, count in finite.items()]
+        lines.extend(_wrapped(f"finite cells (of {cells}): ", items))
+    lines.extend(problems)
     lines.append(f"basic layers: {', '.join(msg.basic_layers) or 'none'}")
+    return lines
+
+
+def _wrapped(label: str, items: list[str], width: int = 96) -> list[str]:
+    """``label`` + comma-separated ``items``, continued on indented lines past ``width``."""
+    if not items:
+        return [f"{label}none"]
+    lines, line = [], label
+    for k, item in enumerate(items):
+        text = item + ("," if k < len(items) - 1 else "")
+        if len(line) + len(text) > width and line.strip() != label.strip():
+            lines.append(line.rstrip())
+            line = " " * len(label)
+        line += text + " "
+    lines.append(line.rstrip())
     return lines
 
 
@@ -155,18 +179,18 @@ def point_cloud_summary(msg: Any) -> list[str]:
     """Fields and point counts of a sensor_msgs/PointCloud2 message."""
     from gridmap.io.pointcloud2 import pointcloud2_to_array
 
-    fields = ", ".join(
+    fields = [
         f"{f.name}:{_POINTFIELD_NAMES.get(int(f.datatype), '?')}"
         + (f"[{f.count}]" if f.count > 1 else "")
         + f"@{f.offset}"
         for f in msg.fields
-    )
+    ]
     total = int(msg.height) * int(msg.width)
     shape = f"{msg.height} x {msg.width} = {total} (organized)" if msg.height > 1 else f"{total}"
     lines = [
         f"points: {shape}, point_step {msg.point_step}, "
         f"{'big' if msg.is_bigendian else 'little'}-endian, frame '{msg.header.frame_id}'",
-        f"fields: {fields}",
+        *_wrapped("fields: ", fields),
     ]
     try:
         cloud = pointcloud2_to_array(msg)

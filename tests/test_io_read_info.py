@@ -22,7 +22,8 @@ def test_info_grid_map_demo(shared_data: Path) -> None:
     assert re.search(r"/grid_map\s+grid_map_msgs/msg/GridMap\s+1 msgs\s+ros1", out)
     assert "size 40 x 120 cells, resolution 0.03 m" in out
     assert "frame 'map'" in out
-    assert re.search(r"layers: elevation \(\d+ of 4800 finite\)", out)
+    assert "  layers (1): elevation\n" in out
+    assert re.search(r"finite cells: \d+ of 4800\n", out)
     assert "Size:         30.8 KiB" in out  # 31589 bytes / 1024
 
 
@@ -115,3 +116,36 @@ def test_info_point_cloud_file(shared_data: Path) -> None:
     assert result.exit_code == 0, result.output
     assert "Points:       69088" in result.output
     assert "intensity" in result.output
+
+
+def test_info_grid_map_layers_finite_counts_and_bad_lengths(tmp_path: Path) -> None:
+    import numpy as np
+
+    from gridmap.grid_map import GridMap
+    from gridmap.io.grid_map_msg import grid_map_to_message
+    from gridmap.io.writer import BagWriter
+
+    names = [f"layer_with_a_long_name_{k}" for k in range(6)]
+    m = GridMap(names)
+    m.set_geometry((0.4, 0.3), 0.1, (0.0, 0.0))  # 4 x 3 = 12 cells
+    for k, name in enumerate(names):
+        m[name][:] = 1.0
+        m[name].reshape(-1)[:k] = np.nan  # layer k has 12 - k finite cells
+    path = tmp_path / "maps.bag"
+    with BagWriter(path) as bag:
+        msg = grid_map_to_message(m, bag.typestore)
+        msg.data[5].data = msg.data[5].data[:10]
+        bag.write("/map", 10**9, msg)
+    out = run(str(path)).output
+    lines = out.splitlines()
+    (start,) = [k for k, line in enumerate(lines) if line.startswith("  layers (6): ")]
+    assert all(len(line) <= 100 for line in lines[start:])
+    # continuation lines are indented under the first item
+    assert lines[start + 1].startswith(" " * len("  layers (6): ") + "layer_with_a_long_name_")
+    text = " ".join(line.strip() for line in lines[start:])
+    assert (
+        "finite cells (of 12): layer_with_a_long_name_0 12, layer_with_a_long_name_1 11, "
+        "layer_with_a_long_name_2 10, layer_with_a_long_name_3 9, layer_with_a_long_name_4 8, "
+        "layer_with_a_long_name_5 5"
+    ) in text  # the cut layer: its first 10 values hold 5 NaN
+    assert "layer_with_a_long_name_5: 10 values for 12 cells!" in text
