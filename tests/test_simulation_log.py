@@ -195,3 +195,17 @@ def test_terrain_features_have_their_heights():
     # A rock adds its height at its centre.
     rock = terrain.rocks[1]
     assert terrain.height(rock.x, rock.y) == pytest.approx(rock.h)
+
+
+def test_terrain_colours_and_colour_clouds(tmp_path):
+    terrain = Terrain()
+    colors = terrain.color(np.array([0.0, 1.1, 2.3, 3.3]), np.array([0.0, 0.0, 0.0, 0.0]))
+    assert colors.tolist() == [[194, 178, 128], [160, 160, 175], [40, 40, 40], [90, 140, 90]]
+    rock = terrain.rocks[0]
+    assert terrain.color(rock.x, rock.y).tolist() == [105, 100, 95]
+    config = SimulationConfig(width=16, height=12, rate=2.0, duration=1.0, color=True)
+    write_simulated_log(tmp_path / "rgbd.bag", config)
+    clouds = [m for topic, _, m in read_all(tmp_path / "rgbd.bag") if "points" in topic]
+    fields = [(f.name, f.offset, f.datatype) for f in clouds[0].fields]
+    assert fields == [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("rgb", 12, 7)]
+    assert clouds[0].point_step == 16

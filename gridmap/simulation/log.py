@@ -5,7 +5,8 @@ The log looks like one recorded on a legged robot with a forward-down depth came
 ============================  ==========================================  ====================
 topic                         type                                        frame
 ============================  ==========================================  ====================
-/camera/depth/points          sensor_msgs/PointCloud2 (organized, NaN)    camera_depth_optical_frame
+/camera/depth/points          sensor_msgs/PointCloud2 (organized, NaN,    camera_depth_optical_frame
+                              optional rgb)
 /tf                           tf2_msgs/TFMessage                          odom → base
 /tf_static                    tf2_msgs/TFMessage (latched, once)          base → camera_link →
                                                                           camera_depth_optical_frame
