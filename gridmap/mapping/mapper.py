@@ -165,16 +165,17 @@ class ElevationMapper:
             (y, m.length[1], m.position[1], n1, s1),
         ):
             top = centre + 0.5 * length
-            reach = float(np.abs(coord).max(initial=0.0)) if len(coord) else 0.0
-            tol = (abs(top) + reach) * 4e-7 / r + 1e-4  # float32 error in cells, with margin
-            if tol < 0.05 and np.isfinite(reach):
+            # float32 error of f = (top − p)/r in cells, for points within a cell of the map
+            tol = (abs(top) / r + n + 2) * 2.5e-7 + 1e-4
+            if tol < 0.05:
                 f = np.float32(top) - coord
                 f *= np.float32(1.0 / r)
                 fl = np.floor(f)
-                frac = f - fl
-                unsure = (frac < tol) | (frac > 1.0 - tol)
+                f -= fl  # fractional part
+                f -= np.float32(0.5)
+                unsure = np.abs(f) > np.float32(0.5 - tol)  # near a cell edge, or NaN-free
                 idx = fl.astype(np.int64)
-                ok = (idx >= 0) & (idx < n)
+                ok = idx.view(np.uint64) < n  # 0 <= idx < n
                 if unsure.any():
                     which = np.flatnonzero(unsure)
                     idx[which], ok[which] = _exact_index(coord[which], length, centre, r, n)
