@@ -173,7 +173,7 @@ def _linear_blocked(g: _Grid, pts: np.ndarray, out: np.ndarray) -> None:
     """
     r = g.r
     bounds = ((g.first_x, g.n0), (g.first_y, g.n1))
-    row, row_plus_x, col, col_plus_y = g.tables()
+    row, _, col, _ = g.tables()
     flat = g.flat
     n0, n1 = g.n0, g.n1
     plain = g.s0 == 0 and g.s1 == 0
@@ -233,10 +233,18 @@ def _linear_blocked(g: _Grid, pts: np.ndarray, out: np.ndarray) -> None:
             np.copyto(offsets[2], corner[1])
             np.subtract(corner[1], 1, out=offsets[3])
         else:
+            # Buffer row/column of the origin from the table; its +x/+y neighbour is the one
+            # before it in the buffer, except across the seam (origin in buffer row/column 0).
             np.take(row, corner[0], out=offsets[0])
-            np.take(row_plus_x, corner[0], out=offsets[1])
+            np.subtract(offsets[0], n1, out=offsets[1])
+            np.equal(offsets[0], 0, out=below)
+            if below.any():
+                offsets[1][below] += n0 * n1
             np.take(col, corner[1], out=offsets[2])
-            np.take(col_plus_y, corner[1], out=offsets[3])
+            np.subtract(offsets[2], 1, out=offsets[3])
+            np.equal(offsets[2], 0, out=below)
+            if below.any():
+                offsets[3][below] += n1
         if has_nan:
             # Within rounding of a cell centre grid_map may pick the other block; with NaN in
             # the layer that can matter (NaN · 0), so redo those positions exactly.
