@@ -36,15 +36,28 @@ def info(log: tuple[Path, ...], msg_path: tuple[Path, ...], no_details: bool) ->
     """Show topics, types, counts and time span of LOG; GridMap geometry and layers.
 
     LOG is a ROS 1 .bag, a ROS 2 bag folder, a .mcap / .db3 file (MCAP with ROS 1 encoding
-    too), or several of them read as one log; or a .pcd / .ply point cloud.
+    too), or several of them read as one log; or .pcd / .ply point clouds, or images (what
+    `gridmap export IMAGE` would make of them).
     """
-    if len(log) == 1 and log[0].suffix.lower() in (".pcd", ".ply"):
-        click.echo(_cloud_file_summary(log[0]))
+    summaries = _summaries()
+    files = [summaries.get(path.suffix.lower()) for path in log]
+    if all(files):
+        click.echo("\n\n".join(summary(path) for summary, path in zip(files, log, strict=True)))
         return
+    if any(files):
+        raise click.UsageError("give logs, or point-cloud / image files, not both")
     from gridmap.io.reader import open_log
 
     with open_log(list(log), msg_path) as reader:
         click.echo(format_log_info(reader, details=not no_details))
+
+
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
+
+
+def _summaries() -> dict[str, Any]:
+    clouds = dict.fromkeys((".pcd", ".ply"), _cloud_file_summary)
+    return {**clouds, **dict.fromkeys(_IMAGE_SUFFIXES, _image_summary)}
 
 
 def format_log_info(reader: Any, details: bool = True) -> str:
@@ -243,6 +256,49 @@ def _format_size(size: int) -> str:
             return f"{size} B" if unit == "B" else f"{value:.1f} {unit}"
         value /= 1024
     return f"{size} B"  # pragma: no cover
+
+
+def _image_summary(path: Path) -> str:
+    from gridmap.io.images import read_image
+
+    image = read_image(path)
+    rows, cols = image.shape
+    kind = "colour" if image.rgb is not None else "grey"
+    bits = 16 if image.maxval == 65535 else 8
+    lines = [
+        f"{'File:':<14}{path}",
+        f"{'Pixels:':<14}{cols} x {rows} (a map of {rows} x {cols} cells: rows along x)",
+        f"{'Kind:':<14}{bits}-bit {kind}" + (" with alpha" if image.alpha is not None else ""),
+    ]
+    if image.alpha is not None:
+        clear = int((image.alpha < int(0.5 * image.maxval)).sum())  # as export: alpha < half
+        lines.append(f"{'Transparent:':<14}{clear} pixels (empty cells)")
+    text = image.text
+    if text:
+        encoding = text.get("encoding", "?")
+        values = ""
+        if "min" in text and "max" in text:
+            values = f", values {_number(text['min'])} .. {_number(text['max'])}"
+            if not encoding.startswith("grey"):
+                values += " (colour-mapped: not read back as values)"
+        lines.append(
+            f"{'Written by:':<14}gridmap: layer '{text.get('layer', '?')}', {encoding}{values}"
+        )
+        position = ", ".join(_number(v) for v in text.get("position", "? ?").split())
+        lines.append(
+            f"{'Geometry:':<14}{_number(text.get('resolution', '?'))} m/px, centre "
+            f"({position}), frame '{text.get('frame_id', '')}'"
+        )
+    else:
+        lines.append(f"{'Geometry:':<14}none recorded: export needs --resolution, --min, --max")
+    return "\n".join(lines)
+
+
+def _number(text: str) -> str:
+    try:
+        return f"{float(text):.6g}"
+    except ValueError:
+        return text
 
 
 def _format_time(stamp: int) -> str:

@@ -149,3 +149,46 @@ def test_info_grid_map_layers_finite_counts_and_bad_lengths(tmp_path: Path) -> N
         "layer_with_a_long_name_5 5"
     ) in text  # the cut layer: its first 10 values hold 5 NaN
     assert "layer_with_a_long_name_5: 10 values for 12 cells!" in text
+
+
+def test_info_on_images_says_what_export_would_make(shared_data: Path, tmp_path: Path) -> None:
+    import numpy as np
+    from PIL import Image
+
+    terrain = shared_data / "real" / "grid_map_terrain.png"
+    with Image.open(terrain) as pil:
+        alpha = np.asarray(pil.convert("RGBA"))[..., 3]
+    result = run(str(terrain))
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert "Pixels:       500 x 500 (a map of 500 x 500 cells: rows along x)" in out
+    assert "Kind:         8-bit colour with alpha" in out
+    assert f"Transparent:  {int((alpha < 127).sum())} pixels (empty cells)" in out
+    assert "none recorded: export needs --resolution, --min, --max" in out
+
+    # a PNG written by export: 3 x 2 cells (rows along x), its recorded geometry and range
+    log = tmp_path / "one.mcap"
+    from gridmap.grid_map import GridMap
+    from gridmap.io.grid_map_msg import grid_map_to_message
+    from gridmap.io.writer import BagWriter
+
+    m = GridMap(["elevation"])
+    m.set_geometry((0.3, 0.2), 0.1, (1.5, -2.0))
+    m["elevation"][:] = np.arange(6, dtype=np.float32).reshape(3, 2) * 0.25
+    m.frame_id = "odom"
+    with BagWriter(log) as bag:
+        bag.write("/map", 1, grid_map_to_message(m, bag.typestore))
+    exported = CliRunner().invoke(cli, ["export", str(log), "--png", str(tmp_path / "png")])
+    assert exported.exit_code == 0, exported.output
+    out = run(str(tmp_path / "png" / "elevation.png")).output
+    assert "Pixels:       2 x 3 (a map of 3 x 2 cells: rows along x)" in out
+    assert "Kind:         16-bit grey" in out
+    assert "gridmap: layer 'elevation', grey16, values 0 .. 1.25" in out
+    assert "Geometry:     0.1 m/px, centre (1.5, -2), frame 'odom'" in out
+
+    mixed = run(str(terrain), str(log))
+    assert mixed.exit_code == 2 and "not both" in mixed.output
+    junk = tmp_path / "junk.png"
+    junk.write_text("not an image")
+    bad = run(str(junk))
+    assert bad.exit_code == 1 and bad.output.startswith(f"Error: {junk}: not a readable image")
