@@ -85,6 +85,7 @@ def main() -> None:
     out.mkdir(exist_ok=True)
 
     rows = []
+    mapper_rows = []
     reads = [read_only(log) for _ in range(args.repeats)]
     read_time = statistics.median(r[0] for r in reads)
     frames = reads[0][1]
@@ -98,6 +99,7 @@ def main() -> None:
         median = statistics.median(walls)
         best = summaries[walls.index(median)]
         rows.append((name, median, best.frames_used, best.log_seconds, best.stage_seconds))
+        mapper_rows.append((name, best.frames_used, best.mapper_seconds))
 
     print(
         f"\nlog: {log.name}, {frames} frames of 307,200 points, {args.duration:g} s; "
@@ -116,6 +118,13 @@ def main() -> None:
         f"{'real time (reference)':24} {args.duration:9.2f} {frames / args.duration:9.1f} "
         f"{1.0:12.2f}"
     )
+    print("\ninside ElevationMapper.add_point_cloud, ms per frame:")
+    for name, n, stages in mapper_rows:
+        parts = ", ".join(
+            f"{stage} {1000 * secs / max(n, 1):.1f}"
+            for stage, secs in sorted(stages.items(), key=lambda kv: -kv[1])
+        )
+        print(f"{name:24} {parts}")
 
 
 if __name__ == "__main__":

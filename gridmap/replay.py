@@ -134,6 +134,7 @@ class ReplaySummary:
     stream_error: str = ""
     motion_updates: int = 0
     stage_seconds: dict[str, float] = field(default_factory=dict)
+    mapper_seconds: dict[str, float] = field(default_factory=dict)
     outputs: dict[str, Path] = field(default_factory=dict)
     wall_seconds: float = 0.0
     log_seconds: float = 0.0
@@ -183,6 +184,12 @@ class ReplaySummary:
             for name, secs in sorted(self.stage_seconds.items(), key=lambda kv: -kv[1])
         )
         out.append(f"time per stage: {stages}")
+        if self.mapper_seconds:
+            inner = ", ".join(
+                f"{name} {secs:.2f} s"
+                for name, secs in sorted(self.mapper_seconds.items(), key=lambda kv: -kv[1])
+            )
+            out.append(f"  inside the mapper's update: {inner}")
         if self.wall_seconds > 0 and self.log_seconds > 0:
             out.append(
                 f"replayed {self.log_seconds:.1f} s of log in {self.wall_seconds:.1f} s "
@@ -895,6 +902,8 @@ class Replay:
         if getattr(result, "skipped", ""):
             summary.skipped[f"mapper: {result.skipped}"] += 1
             return
+        for stage, seconds in getattr(result, "timings", {}).items():
+            summary.mapper_seconds[stage] = summary.mapper_seconds.get(stage, 0.0) + seconds
         kept = _points_kept(result, n_points)
         summary.points_kept += kept
         summary.frames_used += 1
