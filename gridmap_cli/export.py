@@ -477,6 +477,8 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
         raise click.UsageError("--occupancy-grid, --pointcloud and --foxglove-grid need --bag")
     is_image = len(log) == 1 and log[0].suffix.lower() in IMAGE_SUFFIXES
     _check_numbers(options, is_image)
+    if options["out_topic"] is not None:
+        options["out_topic"] = _topic_name(options["out_topic"])
     chain = _load_filters(options["filters_file"])
     try:
         if is_image:
@@ -504,6 +506,19 @@ def _check_numbers(options: dict[str, Any], is_image: bool) -> None:
         raise click.UsageError(f"--min {low:g} must be below --max {high:g}")
     if is_image and len(options.get("layer") or ()) > 1:
         raise click.UsageError("an image gives one layer: give --layer once (its name)")
+
+
+_TOPIC = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
+
+
+def _topic_name(name: str) -> str:
+    """A valid ROS topic name (absolute), or a usage error saying what is wrong with it."""
+    if not _TOPIC.fullmatch(name):
+        raise click.UsageError(
+            f"--out-topic {name!r} is not a ROS topic name (letters, digits and _ in "
+            "/-separated parts, each not starting with a digit)"
+        )
+    return name if name.startswith("/") else "/" + name
 
 
 def _report(what: str, outputs: _Outputs) -> None:

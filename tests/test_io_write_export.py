@@ -379,3 +379,13 @@ def test_bad_numbers_are_refused_before_anything_is_written(
     (m,) = load_npz(tmp_path / "inv.npz")
     expected = grid_map_from_image(terrain, 0.1, 1.0, 0.0)
     np.testing.assert_array_equal(m.get_unwrapped("elevation"), expected.get_unwrapped("elevation"))
+
+
+def test_out_topic_must_be_a_ros_name(multi_log: Path, tmp_path: Path) -> None:
+    for bad in ("my map", "/map/", "//map", "/2d/map", "map-1", ""):
+        result = _run(multi_log, "--topic", "/b", "--out-topic", bad, "--bag", tmp_path / "o")
+        assert result.exit_code == 2 and "is not a ROS topic name" in result.output, bad
+    assert not (tmp_path / "o").exists()
+    result = _run(multi_log, "--topic", "/b", "--out-topic", "robot_1/map", "--bag", tmp_path / "o")
+    assert result.exit_code == 0, result.output
+    assert list(_messages(tmp_path / "o", 2)) == ["/robot_1/map"]  # made absolute
