@@ -265,3 +265,22 @@ def test_nan_cannot_spread():
     _update(layers, [2], [0.3], [0.0])
     assert layers["elevation"][2] == pytest.approx(0.3)
     assert np.array_equal(layers["elevation"][:2], before["elevation"][:2])
+
+
+def test_points_marked_outside_are_ignored():
+    rng = np.random.default_rng(3)
+    cells = rng.integers(0, 50, 400)
+    z = rng.normal(0, 0.01, 400).astype(np.float32)
+    var = np.full(400, 1e-4, dtype=np.float32)
+    colors = rng.integers(0, 2**24, 400).astype(np.uint32).view(np.float32)
+    a, b = _layers(50), _layers(50)
+    _update(a, cells, z, var, colors=colors)
+    outside = rng.random(400) < 0.3
+    marked = np.where(outside, 50, cells)  # index == number of cells: outside the map
+    z_out = np.where(outside, np.float32(5.0), z)  # far above: would win every cell
+    _update(b, marked[~outside], z[~outside], var[~outside], colors=colors[~outside])
+    c = _layers(50)
+    _update(c, marked, z_out, var, colors=colors)
+    for name in RAW_LAYERS:
+        assert np.array_equal(b[name], c[name], equal_nan=True), name
+    assert not np.array_equal(a["elevation"], c["elevation"], equal_nan=True)

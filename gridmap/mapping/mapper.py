@@ -476,9 +476,7 @@ class ElevationMapper:
             return stats
         heights = pts_map[2]
         if stats.points_in_map < len(cells):
-            take = np.flatnonzero(inside)
-            cells, heights, variances = cells[take], heights[take], variances[take]
-            col = None if col is None else col[take]
+            cells[~inside] = self._raw.get("elevation").size  # the "outside" bin
         layers = self._flat_layers()
         counts = measurement_update(
             layers,

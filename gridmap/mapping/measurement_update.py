@@ -78,7 +78,8 @@ def cell_measurements(
     thr = float(params.mahalanobis_distance_threshold)
     zf = np.asarray(z, dtype=np.float32)
     v = np.asarray(variances, dtype=np.float32)
-    zmax = np.full(n_cells, -np.inf, dtype=np.float32)
+    size = n_cells + 1  # index n_cells collects points outside the map (ignored)
+    zmax = np.full(size, -np.inf, dtype=np.float32)
     np.maximum.at(zmax, cells, zf)
     if float(v.max()) <= params.min_variance:  # common: every band is the floor's
         band = np.float32(thr * np.sqrt(2.0 * params.min_variance))
@@ -89,34 +90,37 @@ def cell_measurements(
     drop = zmax[cells]
     drop -= zf
     keep = drop <= band
-    touched = np.flatnonzero(zmax > -np.inf)
+    touched = np.flatnonzero(zmax[:n_cells] > -np.inf)
     exact = v <= 0.0
     any_exact = bool(exact.any())
+    all_kept = bool(keep.all())
     with np.errstate(divide="ignore"):
-        inv = 1.0 / v.astype(np.float64)
+        inv = np.float32(1.0) / v  # float32 is plenty for weights; bincount sums in float64
     if any_exact:
         inv[exact] = 0.0
-    inv[~keep] = 0.0
-    info = np.bincount(cells, inv, minlength=n_cells)
+    if not all_kept:
+        inv[~keep] = 0.0
+    info = np.bincount(cells, inv, minlength=size)
     inv *= zf
-    zsum = np.bincount(cells, inv, minlength=n_cells)
+    zsum = np.bincount(cells, inv, minlength=size)
     top = np.sqrt(np.maximum(v, 0.0, dtype=np.float32))
     top *= 3.0
     top += zf
-    top[~keep] = np.inf
-    lowest = np.full(n_cells, np.inf, dtype=np.float32)
+    if not all_kept:
+        top[~keep] = np.inf
+    lowest = np.full(size, np.inf, dtype=np.float32)
     np.minimum.at(lowest, cells, top)
     with np.errstate(divide="ignore", invalid="ignore"):
         meas_z = zsum[touched] / info[touched]
         meas_var = 1.0 / info[touched]
     if any_exact:
         sel = exact & keep
-        n_exact = np.bincount(cells[sel], minlength=n_cells)[touched]
-        z_exact = np.bincount(cells[sel], zf[sel], minlength=n_cells)[touched]
+        n_exact = np.bincount(cells[sel], minlength=size)[touched]
+        z_exact = np.bincount(cells[sel], zf[sel], minlength=size)[touched]
         has = n_exact > 0
         meas_z[has] = z_exact[has] / n_exact[has]
         meas_var[has] = 0.0
-    count = np.bincount(cells[keep], minlength=n_cells)[touched]
+    count = np.bincount(cells if all_kept else cells[keep], minlength=size)[touched]
     return CellMeasurements(touched, meas_z, meas_var, lowest[touched].astype(np.float64), count)
 
 
@@ -132,6 +136,8 @@ def measurement_update(
     params: UpdateParams,
 ) -> UpdateCounts:
     """Fuse points (flat buffer cell index, height, variance) into flat raw-map layers in place.
+
+    A cell index equal to the number of cells marks a point outside the map (ignored).
 
     ``layers`` maps the raw layer names to 1-D float32 views of the map's arrays. ``colors`` is
     None or (N,) float32 packed RGB.
@@ -182,13 +188,13 @@ def measurement_update(
     new_v[raise_] = a * v0[raise_] + (1.0 - a) * meas_var[raise_]
     if noise.any():
         # every point of the cell outside the gate of the prior adds multi_height_noise
-        noisy = np.zeros(n_cells, dtype=bool)
+        noisy = np.zeros(n_cells + 1, dtype=bool)
         noisy[target[noise]] = True
         sel = noisy[cells]
         pc = cells[sel]
         with np.errstate(divide="ignore", invalid="ignore"):
             out_pt = np.abs(np.asarray(z)[sel] - elev[pc]) / np.sqrt(var[pc]) > thr
-        n_out = np.bincount(pc[out_pt], minlength=n_cells)[target]
+        n_out = np.bincount(pc[out_pt], minlength=n_cells + 1)[target]
         new_v[noise] += params.multi_height_noise * n_out[noise]
 
     elev[target] = new_h
@@ -231,14 +237,14 @@ def _colour_of_highest(
 ) -> None:
     """Give ``target`` cells the colour of their highest point (ties: the larger 0xRRGGBB)."""
     zf = np.asarray(z, dtype=np.float32)
-    wanted = np.zeros(n_cells, dtype=bool)
+    wanted = np.zeros(n_cells + 1, dtype=bool)
     wanted[target] = True
     sel = wanted[cells]
     pc, pz = cells[sel], zf[sel]
-    zmax = np.full(n_cells, -np.inf, dtype=np.float32)
+    zmax = np.full(n_cells + 1, -np.inf, dtype=np.float32)
     np.maximum.at(zmax, pc, pz)
     top = pz == zmax[pc]
-    bits = np.zeros(n_cells, dtype=np.uint32)
+    bits = np.zeros(n_cells + 1, dtype=np.uint32)
     np.maximum.at(bits, pc[top], np.asarray(colors, dtype=np.float32)[sel][top].view(np.uint32))
     color_layer[target] = bits[target].view(np.float32)
 
