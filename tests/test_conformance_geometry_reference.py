@@ -17,7 +17,7 @@ import sys
 import numpy as np
 import pytest
 
-from gridmap import GridMap
+from gridmap import GridMap, Quadrant
 from gridmap import geometry as g
 
 EPS = sys.float_info.epsilon
@@ -301,20 +301,11 @@ def test_move_regions_and_start_index(size):
         target = (-float(shift_cells[0]), -float(shift_cells[1]))
         regions = m.move(target)
         want = _cpp_move_regions(size, start, shift_cells)
-        if abs(shift_cells[0]) >= size[0] and abs(shift_cells[1]) >= size[1]:
-            # grid_map reports the whole map once per axis; any report of the whole map is
-            # the same set of cleared cells, so only the cells are compared here.
-            want = want[:1]
-        got = [(tuple(r.start_index), tuple(r.size)) for r in regions]
+        assert [(tuple(r.start_index), tuple(r.size)) for r in regions] == want
+        assert all(r.quadrant is Quadrant.UNDEFINED for r in regions)
         cleared = np.zeros(size, dtype=bool)
         for (a, b), (na, nb) in want:
             cleared[a : a + na, b : b + nb] = True
-        got_cleared = np.zeros(size, dtype=bool)
-        for (a, b), (na, nb) in got:
-            got_cleared[a : a + na, b : b + nb] = True
-        np.testing.assert_array_equal(got_cleared, cleared)
-        if not (abs(shift_cells[0]) >= size[0] or abs(shift_cells[1]) >= size[1]):
-            assert got == want, (start, shift_cells)
         expected_start = tuple(
             cpp_wrap(s + d, n) for s, d, n in zip(start, shift_cells, size, strict=True)
         )
