@@ -268,6 +268,21 @@ class _Exporter:
             self._count("npz")
 
 
+def _check_not_inputs(outputs: _Outputs, inputs: Sequence[Path]) -> None:
+    """Refuse an output that would replace (or sit around) a file being read, even with
+    --overwrite: a mistyped name must not turn a whole log into one GridMap."""
+    sources = [p.resolve() for p in inputs]
+    for flag, path in (("--bag", outputs.bag), ("--npz", outputs.npz), ("--png", outputs.png)):
+        if path is None:
+            continue
+        target = path.resolve()
+        for source, given in zip(sources, inputs, strict=True):
+            if target == source or (flag == "--bag" and target in source.parents):
+                raise OutputError(
+                    f"{path}: {flag} would replace the input {given}; choose another name"
+                )
+
+
 def _check_outputs_free(outputs: _Outputs) -> None:
     from gridmap.io.writer import check_output
 
@@ -477,6 +492,7 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
         raise click.UsageError("--occupancy-grid, --pointcloud and --foxglove-grid need --bag")
     is_image = len(log) == 1 and log[0].suffix.lower() in IMAGE_SUFFIXES
     _check_numbers(options, is_image)
+    _check_not_inputs(outputs, log)
     if options["out_topic"] is not None:
         options["out_topic"] = _topic_name(options["out_topic"])
     chain = _load_filters(options["filters_file"])

@@ -389,3 +389,28 @@ def test_out_topic_must_be_a_ros_name(multi_log: Path, tmp_path: Path) -> None:
     result = _run(multi_log, "--topic", "/b", "--out-topic", "robot_1/map", "--bag", tmp_path / "o")
     assert result.exit_code == 0, result.output
     assert list(_messages(tmp_path / "o", 2)) == ["/robot_1/map"]  # made absolute
+
+
+def test_outputs_never_replace_the_input(multi_log: Path, tmp_path: Path) -> None:
+    before = multi_log.read_bytes()
+    for flag in ("--bag", "--npz", "--png"):
+        result = _run(multi_log, "--topic", "/b", flag, multi_log, "--overwrite")
+        assert result.exit_code == 1, result.output
+        assert f"{flag} would replace the input {multi_log}" in result.output
+    assert multi_log.read_bytes() == before
+    # a bag folder named as the folder holding the input storage file
+    folder = tmp_path / "bag"
+    folder.mkdir()
+    inner = folder / "inner.mcap"
+    inner.write_bytes(before)
+    result = _run(inner, "--topic", "/b", "--bag", folder, "--overwrite")
+    assert result.exit_code == 1 and "would replace the input" in result.output
+    assert inner.read_bytes() == before
+    # a PNG folder around the input is fine: the input stays
+    result = _run(inner, "--topic", "/b", "--png", folder)
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "elevation.png",
+        "inner.mcap",
+        "variance.png",
+    ]
