@@ -289,16 +289,22 @@ def _cpp_move_regions(size, start, shift):
 
 
 @pytest.mark.parametrize("size", [(8, 5), (7, 6)])
-def test_move_regions_and_start_index(size):
+def test_move_regions_start_index_position_and_kept_data(size):
     rng = np.random.default_rng(5)
+    res, centre = 0.1, (0.37, -1.21)
     for _ in range(120):
         m = GridMap(["a"])
-        m.set_geometry(size, 1.0, (0.0, 0.0))
+        m.set_geometry((size[0] * res, size[1] * res), res, centre)
         start = tuple(int(v) for v in rng.integers(0, size))
         m.set_start_index(start)
-        shift_cells = tuple(int(v) for v in rng.integers(-9, 10, 2))
-        # a position shift of -k metres along x is an index shift of +k (i runs along -x)
-        target = (-float(shift_cells[0]), -float(shift_cells[1]))
+        m["a"][:] = np.arange(size[0] * size[1], dtype=np.float32).reshape(size)
+        before = m["a"].copy()
+        target = tuple(float(v) for v in np.asarray(centre) + rng.uniform(-1.0, 1.0, 2))
+        # getIndexShiftFromPositionShift, then the aligned position shift
+        shift_cells = []
+        for k in (0, 1):
+            t = (target[k] - centre[k]) / res
+            shift_cells.append(-math.trunc(t + 0.5 * (1 if t > 0 else -1)))
         regions = m.move(target)
         want = _cpp_move_regions(size, start, shift_cells)
         assert [(tuple(r.start_index), tuple(r.size)) for r in regions] == want
@@ -310,7 +316,10 @@ def test_move_regions_and_start_index(size):
             cpp_wrap(s + d, n) for s, d, n in zip(start, shift_cells, size, strict=True)
         )
         assert tuple(m.start_index) == expected_start
+        expected_position = tuple(centre[k] + float(-shift_cells[k]) * res for k in (0, 1))
+        assert tuple(m.position) == expected_position
         assert np.isnan(m["a"][cleared]).all()
+        np.testing.assert_array_equal(m["a"][~cleared], before[~cleared])  # never copied
 
 
 @pytest.mark.parametrize("start", [(0, 0), (5, 1)])
