@@ -429,3 +429,62 @@ def test_get_submap_geometry_and_data(seed):
         )
         assert sub.resolution == m.resolution
         assert tuple(sub.length) == (n[0] * m.resolution, n[1] * m.resolution)
+
+
+def cpp_closest_position(ref: Ref, p):
+    if ref.inside(p):
+        return tuple(p)
+    hx, hy = ref.length[0] * 0.5, ref.length[1] * 0.5
+    max_x, min_x = ref.pos[0] + hx, ref.pos[0] - hx
+    max_y, min_y = ref.pos[1] + hy, ref.pos[1] - hy
+    x = min(p[0], max_x - EPS)
+    y = min(p[1], max_y - EPS)
+    return max(x, min_x + EPS), max(y, min_y + EPS)
+
+
+@pytest.mark.parametrize(
+    ("length", "res", "centre"),
+    [
+        ((1.0, 1.0), 0.05, (0.0, 0.0)),
+        ((1.6, 1.2), 0.1, (0.1, -0.2)),
+        ((6.0, 4.0), 0.2, (3.1, -5.0)),
+    ],
+)
+def test_get_closest_position_in_map(length, res, centre):
+    m = GridMap(["a"])
+    m.set_geometry(length, res, centre)
+    ref = Ref.of(m)
+    rng = np.random.default_rng(7)
+    half = np.asarray(m.length) / 2
+    lo, hi = np.asarray(centre) - 2 * half, np.asarray(centre) + 2 * half
+    for x, y in rng.uniform(lo, hi, (300, 2)):
+        p = (float(x), float(y))
+        want = cpp_closest_position(ref, p)
+        got = tuple(float(v) for v in m.get_closest_position_in_map(p))
+        assert m.is_inside(got)
+        if ref.inside(want):
+            assert got == want, p
+        else:
+            # documented divergence ("getClosestPositionInMap away from the origin"): grid_map's
+            # absolute DBL_EPSILON vanishes beyond 1 m and leaves the point on the min edge; we
+            # step it inwards, so it stays within a few ulps of grid_map's answer
+            assert got == pytest.approx(want, rel=1e-14, abs=1e-15)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="gridmap/grid_map.py get_closest_position_in_map: for a min edge near 0 on a map "
+    "centred away from 0 (x in (0, 6] or (0.01, 6.01]) the clipped x = min_x + DBL_EPSILON is "
+    "still outside (exactly grid_map's value, e.g. 2.2e-16 for the (0, 6] map), and the 64 "
+    "nextafter steps -- ulps of that tiny x -- cannot reach inside; is_inside is False and "
+    "get_index is None, against the documented 'always inside the map'",
+)
+@pytest.mark.parametrize("centre_x", [3.0, 3.01, 2.99])
+def test_closest_position_inside_for_min_edge_near_zero(centre_x):
+    m = GridMap(["a"])
+    m.set_geometry((6.0, 4.0), 0.2, (centre_x, -5.0))
+    clipped = m.get_closest_position_in_map((-10.0, -5.0))
+    ref = Ref.of(m)
+    assert not ref.inside(cpp_closest_position(ref, (-10.0, -5.0)))  # grid_map's is outside
+    assert m.is_inside(clipped)
+    assert m.get_index(clipped) is not None
