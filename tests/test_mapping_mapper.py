@@ -271,3 +271,18 @@ def test_planar_floor_initialisation():
     assert np.isnan(e[~inside]).all()
     assert np.allclose(m.get("variance")[inside], 0.01)
     assert np.count_nonzero(inside) == 2 * 4  # 0.1 m cells: x ±0.05, y ±0.05, ±0.15
+
+
+def test_colour_layouts():
+    from gridmap.mapping.mapper import _packed_colors
+
+    rgb = np.array([[1, 2, 3], [4, 5, 6], [7, 8, 9], [10, 11, 12]], dtype=np.uint8)
+    packed = _packed_colors(rgb, 4).view(np.uint32)
+    assert list(packed) == [0x010203, 0x040506, 0x070809, 0x0A0B0C]
+    assert np.array_equal(_packed_colors(rgb.reshape(2, 2, 3), 4).view(np.uint32), packed)
+    organized = packed.reshape(1, 4)  # (H, W) packed, W = 4 (not channels)
+    assert np.array_equal(_packed_colors(organized, 4).view(np.uint32), packed)
+    three_wide = np.arange(9, dtype=np.uint32).reshape(3, 3)  # (H, W) packed with W = 3
+    assert np.array_equal(_packed_colors(three_wide, 9).view(np.uint32), np.arange(9))
+    with pytest.raises(ValueError, match="colors"):
+        _packed_colors(rgb, 5)

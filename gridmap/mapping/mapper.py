@@ -678,13 +678,12 @@ def _packed_colors(colors: Any, n: int) -> np.ndarray | None:
     if colors is None:
         return None
     c = np.asarray(colors)
-    if c.ndim == 3:
-        c = c.reshape(-1, c.shape[-1])
-    if c.ndim == 2 and c.shape[1] >= 3:
-        if len(c) != n:
-            raise ValueError(f"colors has {len(c)} rows for {n} points")
-        return _pack_rgb(c[:, :3].astype(np.uint8))
-    c = c.reshape(-1)
+    if c.size == n:  # packed, (N,) or organized (H, W)
+        c = c.reshape(-1)
+    else:  # channels last: (N, 3|4) or (H, W, 3|4) uint8
+        if c.ndim < 2 or c.shape[-1] not in (3, 4) or c.size != n * c.shape[-1]:
+            raise ValueError(f"colors of shape {c.shape} do not match {n} points")
+        return _pack_rgb(c.reshape(n, c.shape[-1])[:, :3].astype(np.uint8))
     if len(c) != n:
         raise ValueError(f"colors has {len(c)} values for {n} points")
     if c.dtype == np.float32:
