@@ -106,7 +106,20 @@ def _choose_topic(reader: Any, topic: str | None) -> str:
             )
         return topic
     if not grid_topics:
-        raise LogReadError(f"{reader.name}: no grid_map_msgs/GridMap topic in the log")
+        unreadable = [n for n, i in reader.topics.items() if i.msgtype == GRID_MAP_MSGTYPE]
+        if unreadable:
+            name = unreadable[0]
+            raise LogReadError(
+                f"{reader.name}: GridMap topic {name} cannot be read: {reader.unreadable[name]}"
+            )
+        types = sorted({i.msgtype.rpartition("/")[2] for i in reader.topics.values()})
+        hint = ""
+        if reader.topics_of_type("sensor_msgs/msg/PointCloud2"):
+            hint = "; `gridmap replay` builds elevation maps from its point clouds"
+        raise LogReadError(
+            f"{reader.name}: no grid_map_msgs/GridMap topic in the log "
+            f"(it holds {', '.join(types) or 'no topics'}){hint}"
+        )
     if len(grid_topics) > 1:
         raise LogReadError(
             f"{reader.name}: several GridMap topics ({', '.join(grid_topics)}); choose one "

@@ -414,3 +414,29 @@ def test_outputs_never_replace_the_input(multi_log: Path, tmp_path: Path) -> Non
         "inner.mcap",
         "variance.png",
     ]
+
+
+def test_no_grid_map_topic_says_what_the_log_holds(shared_data: Path, tmp_path: Path) -> None:
+    result = _run(shared_data / "real" / "luminar_lidar_odom.bag", "--png", tmp_path / "p")
+    assert result.exit_code == 1
+    assert result.output.strip().endswith(
+        "no grid_map_msgs/GridMap topic in the log (it holds LaserScan, Odometry, PointCloud2); "
+        "`gridmap replay` builds elevation maps from its point clouds"
+    )
+    # a GridMap topic that cannot be decoded is named with the reason
+    from mcap.writer import Writer
+
+    path = tmp_path / "json.mcap"
+    with path.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("grid_map_msgs/msg/GridMap", "ros2msg", b"")
+        channel = writer.register_channel("/map", "json", schema)
+        writer.add_message(channel, log_time=1, data=b"{}", publish_time=1)
+        writer.finish()
+    result = _run(path, "--png", tmp_path / "p")
+    assert result.exit_code == 1 and (
+        "GridMap topic /map cannot be read: serialization format 'json' is not supported"
+        in result.output
+    )
+    assert not (tmp_path / "p").exists()
