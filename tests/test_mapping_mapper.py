@@ -286,3 +286,19 @@ def test_colour_layouts():
     assert np.array_equal(_packed_colors(three_wide, 9).view(np.uint32), np.arange(9))
     with pytest.raises(ValueError, match="colors"):
         _packed_colors(rgb, 5)
+
+
+def test_fusion_does_not_depend_on_the_buffer_start():
+    mapper = ElevationMapper(_cfg(track_point_x=0.33, track_point_y=-0.21))
+    pts = _ground(np.linspace(-0.2, 0.6, 9), np.linspace(-0.5, 0.3, 9))
+    pts[:, 2] += np.random.default_rng(2).normal(0, 0.02, len(pts)).astype(np.float32)
+    mapper.add_point_cloud(pts, 1, DOWN, _pose())
+    m = mapper.raw_map
+    assert not m.is_default_start_index()
+    moved = mapper.fuse(compute_variance=True)
+    m.convert_to_default_start_index()
+    plain = mapper.fuse(compute_variance=True)
+    for layer in ("elevation", "upper_bound", "lower_bound", "variance"):
+        assert np.array_equal(
+            moved.get_unwrapped(layer), plain.get_unwrapped(layer), equal_nan=True
+        ), layer

@@ -124,8 +124,10 @@ def _points_below(sensor, world):
     return np.stack([w[:, 0], -w[:, 1], -w[:, 2]], axis=1).astype(np.float32)
 
 
-def _mapper():
+def _mapper(track_x=0.0, track_y=0.0):
     cfg = MappingConfig(
+        track_point_x=track_x,
+        track_point_y=track_y,
         length_in_x=3.0,
         length_in_y=3.0,
         resolution=0.1,
@@ -138,10 +140,17 @@ def _mapper():
 
 
 @pytest.mark.parametrize(
-    ("ghost_height", "later", "removed"), [(0.8, 2.0, True), (0.3, 2.0, False), (0.8, 0.5, False)]
+    ("ghost_height", "later", "removed", "track"),
+    [
+        (0.8, 2.0, True, (0.0, 0.0)),
+        (0.3, 2.0, False, (0.0, 0.0)),
+        (0.8, 0.5, False, (0.0, 0.0)),
+        (0.8, 2.0, True, (0.35, -0.42)),  # a moved map: wrapped circular buffer
+        (0.3, 2.0, False, (0.35, -0.42)),
+    ],
 )
-def test_ray_passing_beneath_removes_the_ghost(ghost_height, later, removed):
-    mapper = _mapper()
+def test_ray_passing_beneath_removes_the_ghost(ghost_height, later, removed, track):
+    mapper = _mapper(*track)
     ghost = (0.55, 0.05, ghost_height)
     s1 = (0.55, 0.05, 2.0)
     mapper.add_point_cloud(_points_below(s1, [ghost]), 0, _sensor_at(*s1), np.eye(4))
@@ -160,6 +169,7 @@ def test_ray_passing_beneath_removes_the_ghost(ghost_height, later, removed):
     assert bool(np.isnan(m.at("elevation", idx))) is removed
     assert np.isfinite(m.at("elevation", m.get_index((1.05, 0.05))))
     assert np.isnan(m.get("lowest_scan_point")).all()  # scan layers are reset
+    assert m.is_default_start_index() == (track == (0.0, 0.0))
 
 
 def test_visibility_cleanup_runs_at_its_rate_inside_add():
