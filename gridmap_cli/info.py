@@ -14,7 +14,7 @@ from typing import Any
 import click
 import numpy as np
 
-from gridmap.errors import GridMapError, LogReadError
+from gridmap.errors import GridMapError
 
 GRID_MAP = "grid_map_msgs/msg/GridMap"
 POINT_CLOUD = "sensor_msgs/msg/PointCloud2"
@@ -107,26 +107,22 @@ def format_log_info(reader: Any, details: bool = True) -> str:
 
 def _details(reader: Any) -> list[str]:
     lines: list[str] = []
-    for name in reader.topics_of_type(GRID_MAP):
-        record = _first(reader, name)
-        if record is not None:
-            lines.append(f"GridMap {name} (first message):")
-            lines.extend(f"  {line}" for line in grid_map_summary(record.msg))
-    for name in reader.topics_of_type(POINT_CLOUD):
-        record = _first(reader, name)
-        if record is not None:
-            lines.append(f"PointCloud2 {name} (first message):")
-            lines.extend(f"  {line}" for line in point_cloud_summary(record.msg))
+    for kind, msgtype, summary in (
+        ("GridMap", GRID_MAP, grid_map_summary),
+        ("PointCloud2", POINT_CLOUD, point_cloud_summary),
+    ):
+        for name in reader.topics_of_type(msgtype):
+            try:
+                record = reader.first_message(name)
+            except GridMapError as error:
+                # a corrupt stretch of the log: the summary above still holds
+                reason = str(error).removeprefix(f"{reader.name}: ")
+                lines.append(f"{kind} {name}: first message cannot be read ({reason})")
+                continue
+            if record is not None:
+                lines.append(f"{kind} {name} (first message):")
+                lines.extend(f"  {line}" for line in summary(record.msg))
     return lines
-
-
-def _first(reader: Any, topic: str) -> Any:
-    try:
-        return reader.first_message(topic)
-    except LogReadError:
-        raise
-    except GridMapError:
-        return None
 
 
 def grid_map_summary(msg: Any) -> list[str]:

@@ -192,3 +192,26 @@ def test_info_on_images_says_what_export_would_make(shared_data: Path, tmp_path:
     junk.write_text("not an image")
     bad = run(str(junk))
     assert bad.exit_code == 1 and bad.output.startswith(f"Error: {junk}: not a readable image")
+
+
+def test_info_still_summarizes_a_log_whose_first_cloud_is_corrupt(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    from rosbags.rosbag1 import Reader
+
+    source = shared_data / "real" / "luminar_lidar_odom.bag"
+    with Reader(source) as reader:
+        first_chunk = reader.chunk_infos[0].pos
+    data = bytearray(source.read_bytes())
+    data[first_chunk + 3000 : first_chunk + 3100] = bytes(100)  # inside the lz4 payload
+    broken = tmp_path / "broken.bag"
+    broken.write_bytes(bytes(data))
+    result = run(str(broken))
+    assert result.exit_code == 0, result.output
+    assert "Messages:     15" in result.output  # from the index, as ros2 bag info would
+    assert re.search(
+        r"PointCloud2 /luminar_pointcloud: first message cannot be read \(log is truncated or "
+        r"corrupt \(.*LZ4.*\)\)",
+        result.output,
+    )
+    assert "Traceback" not in result.output
