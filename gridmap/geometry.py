@@ -447,6 +447,25 @@ def _bound_position(
     return _bound_axis(px, lx, cx), _bound_axis(py, ly, cy)
 
 
+def _nudge_inside(
+    px: float, py: float, lx: float, ly: float, cx: float, cy: float
+) -> tuple[float, float]:
+    """Step a position that is (by round-off) just outside the map inwards until it is inside.
+
+    The inside test rounds at the scale of max(|p|, |P|, L), so steps of that ulp (doubling)
+    reach the inside quickly, however small p itself is.
+    """
+    for attempt in range(64):
+        if _within_map(px, py, lx, ly, cx, cy):
+            break
+        scale = 2.0**attempt
+        if not 0.0 <= -((px - cx) - 0.5 * lx) < lx:
+            px += math.copysign(scale * math.ulp(max(abs(px), abs(cx), lx)), cx - px)
+        if not 0.0 <= -((py - cy) - 0.5 * ly) < ly:
+            py += math.copysign(scale * math.ulp(max(abs(py), abs(cy), ly)), cy - py)
+    return px, py
+
+
 def _bound_inside(
     px: float, py: float, lx: float, ly: float, cx: float, cy: float
 ) -> tuple[float, float]:
@@ -456,18 +475,7 @@ def _bound_inside(
     is not exact in binary (e.g. 3·0.2); its getSubmap then fails. We step inwards instead.
     """
     bx, by = _bound_position(px, py, lx, ly, cx, cy)
-    for _ in range(64):
-        if _within_map(bx, by, lx, ly, cx, cy):
-            break
-        if not -((bx - cx) - 0.5 * lx) < lx:
-            bx = math.nextafter(bx, cx)
-        if not -((by - cy) - 0.5 * ly) < ly:
-            by = math.nextafter(by, cy)
-        if not -((bx - cx) - 0.5 * lx) >= 0.0:
-            bx = math.nextafter(bx, cx)
-        if not -((by - cy) - 0.5 * ly) >= 0.0:
-            by = math.nextafter(by, cy)
-    return bx, by
+    return _nudge_inside(bx, by, lx, ly, cx, cy)
 
 
 def get_index_from_buffer_index(

@@ -44,6 +44,20 @@ def _roll_into(target: np.ndarray, source: np.ndarray, shift: tuple[int, int]) -
             target[dst_rows, dst_cols] = source[src_rows, src_cols]
 
 
+def _rigid(
+    rot: np.ndarray, trans: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray
+) -> np.ndarray:
+    """R·p + t as Eigen evaluates it, ((r0·x + r1·y) + r2·z) + t, for (N,) coordinates → (N, 3).
+
+    Written out rather than a matmul, which may reorder or fuse the sums (last-ulp changes).
+    """
+    out = np.empty((len(x), 3))
+    for row in range(3):
+        r0, r1, r2 = (float(v) for v in rot[row])
+        out[:, row] = ((r0 * x + r1 * y) + r2 * z) + float(trans[row])
+    return out
+
+
 def _round_half_away(value: float) -> int:
     """C's round(): halves go away from zero (Python's round() goes to even)."""
     magnitude = abs(value)
@@ -427,19 +441,8 @@ class GridMap:
         px = max(min(px, max_x - _EPS), min_x + _EPS)
         py = max(min(py, max_y - _EPS), min_y + _EPS)
         # grid_map's absolute epsilon vanishes for coordinates beyond ±1 (e.g. min_x = −5): step
-        # such a position inwards by ulps until it is inside.
-        lx, ly = self._length
-        for _ in range(64):
-            if _g._within_map(px, py, lx, ly, cx, cy):
-                break
-            if not -((px - cx) - 0.5 * lx) < lx:
-                px = math.nextafter(px, cx)
-            if not -((py - cy) - 0.5 * ly) < ly:
-                py = math.nextafter(py, cy)
-            if not -((px - cx) - 0.5 * lx) >= 0.0:
-                px = math.nextafter(px, cx)
-            if not -((py - cy) - 0.5 * ly) >= 0.0:
-                py = math.nextafter(py, cy)
+        # such a position inwards until it is inside.
+        px, py = _g._nudge_inside(px, py, *self._length, cx, cy)
         return np.array((px, py), dtype=np.float64)
 
     # ---------------------------------------------------------------------------------------
@@ -777,8 +780,9 @@ class GridMap:
                 (px - hx, py - hy, 0.0),
             ]
         )
-        edges = corners @ rot.T + trans
-        centre = edges.sum(axis=0) * 0.25
+        edges = _rigid(rot, trans, corners[:, 0], corners[:, 1], corners[:, 2])
+        centre = ((edges[0] + edges[1]) + edges[2]) + edges[3]  # grid_map's order
+        centre = centre * 0.25
         half = np.abs(edges - centre).max(axis=0)
         out = self._empty_like_meta(frame_id=new_frame_id)
         out._reset_storage(list(self._data))
@@ -795,7 +799,7 @@ class GridMap:
             cy = np.stack([cy, cy, cy, cy - d, cy + d], axis=1).ravel()
             z = np.repeat(z, 5)
             ii, jj = np.repeat(ii, 5), np.repeat(jj, 5)
-        pts = np.column_stack([cx, cy, z]) @ rot.T + trans
+        pts = _rigid(rot, trans, cx, cy, z)
         new_idx, inside = out.get_indices(pts[:, :2])
         order = np.flatnonzero(inside)
         if order.size == 0:

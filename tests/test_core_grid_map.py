@@ -898,3 +898,35 @@ def test_closest_position_is_always_inside(length, resolution, position, offset)
         np.abs(closest - np.clip(query, *(m.position + np.outer((-1, 1), m.length / 2)))).max()
         < 1e-9
     )
+
+
+@pytest.mark.parametrize("centre_x", [3.0, 3.01, 2.99])
+def test_closest_position_inside_for_min_edge_near_zero(centre_x):
+    # min edge x = 0 (or ±0.01): grid_map's min_x + DBL_EPSILON is still on the outside edge at
+    # the scale of the map's coordinates; our nudge steps at that scale
+    m = GridMap(["a"])
+    m.set_geometry((6.0, 4.0), 0.2, (centre_x, -5.0))
+    clipped = m.get_closest_position_in_map((-10.0, -5.0))
+    assert m.is_inside(clipped)
+    assert tuple(m.get_index(clipped)) == (29, 10)
+    assert abs(clipped[0] - (centre_x - 3.0)) < 1e-14
+
+
+def test_get_transformed_map_corners_in_eigen_order():
+    # the new centre is the mean of the corners transformed as ((r0·x + r1·y) + r2·z) + t
+    m = make_map((1.3, 0.7), 0.1, (0.31, -2.17), layers=("h",))
+    m["h"][:] = 1.0
+    c, s = math.cos(0.7), math.sin(0.7)
+    t = np.array([[c, -s, 0.0, 0.37], [s, c, 0.0, -1.9], [0.0, 0.0, 1.0, 0.2], [0, 0, 0, 1]])
+    hx, hy = m.length / 2
+    corners = [(hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)]
+    edges = [
+        [
+            ((t[i, 0] * (m.position[0] + a)) + t[i, 1] * (m.position[1] + b)) + t[i, 3]
+            for i in (0, 1)
+        ]
+        for a, b in corners
+    ]
+    centre = [(((edges[0][k] + edges[1][k]) + edges[2][k]) + edges[3][k]) * 0.25 for k in (0, 1)]
+    out = m.get_transformed_map(t, "h", "f")
+    assert tuple(out.position) == tuple(centre)
