@@ -90,8 +90,19 @@ def _safe_name(layer: str) -> str:
 
 
 def _png_paths(folder: Path, layers: Sequence[str], index: int | None) -> dict[str, Path]:
+    """One file name per layer; layers whose safe names collide (``a/b``, ``a_b``) get ``-2``…"""
     suffix = "" if index is None else f"_{index:05d}"
-    return {layer: folder / f"{_safe_name(layer)}{suffix}.png" for layer in layers}
+    paths: dict[str, Path] = {}
+    taken: set[str] = set()
+    for layer in layers:
+        stem, k = _safe_name(layer), 1
+        name = stem
+        while name.lower() in taken:  # also distinct on case-insensitive file systems
+            k += 1
+            name = f"{stem}-{k}"
+        taken.add(name.lower())
+        paths[layer] = folder / f"{name}{suffix}.png"
+    return paths
 
 
 def _choose_topic(reader: Any, topic: str | None) -> str:

@@ -440,3 +440,22 @@ def test_no_grid_map_topic_says_what_the_log_holds(shared_data: Path, tmp_path: 
         in result.output
     )
     assert not (tmp_path / "p").exists()
+
+
+def test_layers_with_colliding_file_names_get_distinct_pngs(tmp_path: Path) -> None:
+    m = GridMap(["a/b", "a_b", "A_B", "elevation"])
+    m.set_geometry((0.3, 0.2), 0.1, (0.0, 0.0))
+    for k, name in enumerate(m.layers):
+        m[name][:] = k
+        m[name][0, 0] = 10.0  # a range, so every layer's grey levels show its value
+    log = tmp_path / "log.mcap"
+    with BagWriter(log) as bag:
+        bag.write("/map", 1, grid_map_to_message(m, bag.typestore))
+    result = _run(log, "--png", tmp_path / "png")
+    assert result.exit_code == 0, result.output
+    names = sorted(p.name for p in (tmp_path / "png").iterdir())
+    assert names == ["A_B-3.png", "a_b-2.png", "a_b.png", "elevation.png"]
+    for file, layer in (("a_b.png", "a/b"), ("a_b-2.png", "a_b"), ("A_B-3.png", "A_B")):
+        back = grid_map_from_image(tmp_path / "png" / file)
+        assert back.layers == [layer]
+        assert float(back.get_unwrapped(layer)[1, 1]) == pytest.approx(m.layers.index(layer))
