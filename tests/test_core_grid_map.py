@@ -930,3 +930,12 @@ def test_get_transformed_map_corners_in_eigen_order():
     centre = [(((edges[0][k] + edges[1][k]) + edges[2][k]) + edges[3][k]) * 0.25 for k in (0, 1)]
     out = m.get_transformed_map(t, "h", "f")
     assert tuple(out.position) == tuple(centre)
+
+
+def test_submap_corner_on_min_edge_near_zero():
+    # map x ∈ (0, 16.5]: the clipped bottom-right corner rounds onto the outside min edge
+    # (grid_map's getSubmap fails); ours steps it inside and returns the whole map
+    m = GridMap(["a"])
+    m.set_geometry((16.5, 1.2), 0.3, (8.25, -15.84))
+    sub = m.get_submap((10.998279105611179, -16.069005075611805), (23.35, 2.39))
+    assert tuple(sub.size) == tuple(m.size)
