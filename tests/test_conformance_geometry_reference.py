@@ -338,3 +338,22 @@ def test_position_just_inside_min_edge_gets_last_cell(start):
     index = m.get_index(p)
     assert index is not None
     assert tuple(m.buffer_to_unwrapped([index])[0]) == (33, 2)
+
+
+def test_submap_corner_on_min_edge_near_zero_is_stepped_inside():
+    # Found by fuzzing: the bounded bottom-right corner lands at x = 1.78e-15 on this (0, 16.5]
+    # map, on the (outside) min edge after rounding, so grid_map's getSubmapInformation fails.
+    m = GridMap(["a"])
+    m.set_geometry((16.5, 1.2), 0.3, (8.25, -15.84))
+    length = tuple(float(v) for v in m.length)
+    centre = tuple(float(v) for v in m.position)
+    q = (10.998279105611179, -16.069005075611805)
+    ql = (23.346625122664577, 2.385363915973382)
+    size = tuple(int(v) for v in m.size)
+    # grid_map fails for this valid request (documented divergence "Submap corners on the min
+    # edge"); ours must succeed with the whole map
+    assert cpp_submap_information(q, ql, length, centre, 0.3, size) is None
+    info = g.get_submap_information(q, ql, length, centre, 0.3, size)
+    assert info is not None
+    assert tuple(info.size) == size
+    assert tuple(m.get_submap(q, ql).size) == size

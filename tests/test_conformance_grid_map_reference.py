@@ -174,18 +174,12 @@ def test_get_transformed_map(seed):
         want = cpp_transformed(Ref.of(m), transform, "height", ratio)
         got = m.get_transformed_map(transform, "height", "target", ratio)
         assert got.frame_id == "target"
-        # the centre may differ in the last ulp (see the strict xfail below); cells must not
-        _assert_layers_equal(got, want, exact_position=False)
+        _assert_layers_equal(got, want)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="gridmap/grid_map.py get_transformed_map transforms the corners with a numpy matmul "
-    "(`corners @ rot.T + trans`, BLAS, may fuse multiply-adds and reorder); grid_map evaluates "
-    "Eigen's R*p + t as ((r0*x + r1*y) + r2*z) + t, so the new map's centre can differ from "
-    "grid_map's in the last ulp",
-)
 def test_get_transformed_map_centre_is_bit_exact():
+    # grid_map evaluates Eigen's R*p + t as ((r0*x + r1*y) + r2*z) + t; a BLAS matmul (fused
+    # multiply-adds, other order) once gave centres one ulp off -- keep them bit-exact
     mismatches = 0
     for seed in range(6):
         rng = np.random.default_rng(seed)
@@ -471,16 +465,11 @@ def test_get_closest_position_in_map(length, res, centre):
             assert got == pytest.approx(want, rel=1e-14, abs=1e-15)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="gridmap/grid_map.py get_closest_position_in_map: for a min edge near 0 on a map "
-    "centred away from 0 (x in (0, 6] or (0.01, 6.01]) the clipped x = min_x + DBL_EPSILON is "
-    "still outside (exactly grid_map's value, e.g. 2.2e-16 for the (0, 6] map), and the 64 "
-    "nextafter steps -- ulps of that tiny x -- cannot reach inside; is_inside is False and "
-    "get_index is None, against the documented 'always inside the map'",
-)
 @pytest.mark.parametrize("centre_x", [3.0, 3.01, 2.99])
 def test_closest_position_inside_for_min_edge_near_zero(centre_x):
+    # Documented divergence "getClosestPositionInMap away from the origin": grid_map's clipped
+    # x = min_x + DBL_EPSILON is still outside for a min edge near 0 on a map centred away from
+    # 0 (e.g. 2.2e-16 on the (0, 6] map); ours must be inside and have an index.
     m = GridMap(["a"])
     m.set_geometry((6.0, 4.0), 0.2, (centre_x, -5.0))
     clipped = m.get_closest_position_in_map((-10.0, -5.0))
