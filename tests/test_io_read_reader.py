@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 from pathlib import Path
 
@@ -514,3 +515,21 @@ def test_two_interleaved_iterators_on_one_log(shared_data: Path) -> None:
             assert got_a == [r.log_time for r in log.messages(first)]
             assert got_b == [r.log_time for r in log.messages(second)]
             assert len(got_a) == log.topics[first].count
+
+
+def test_a_log_given_twice_is_read_once(sample_logs: Path, tmp_path: Path, caplog) -> None:
+    bag = sample_logs / "sample_walk.bag"
+    folder = sample_logs / "sample_walk_mcap"
+    inner = folder / "sample_walk_mcap.mcap"
+    with open_log(bag) as log:
+        count = log.message_count
+    assert count == 445  # sample_logs/README: 41 + 1 + 201 + 201 + 1
+    relative = Path(os.path.relpath(bag))  # the same file spelled differently
+    with open_log([bag, relative]) as log:
+        assert log.message_count == count and len(log.files) == 1
+        assert sum(1 for _ in log.messages()) == count
+    assert "given twice" in caplog.text
+    with open_log([folder, inner]) as log:
+        assert log.message_count == count and [f.path for f in log.files] == [folder]
+    with pytest.raises(LogReadError, match="give the folder or its files, not both"):
+        open_log([inner, folder])

@@ -474,7 +474,7 @@ class LogReader:
     def __init__(self, paths: Sequence[Path], msg_paths: Sequence[Path | str] = ()) -> None:
         if not paths:
             raise LogReadError("no log given")
-        self.paths = list(paths)
+        self.paths = _unique_paths(paths)
         self.skipped = 0
         self._sources: list[_Source] = []
         try:
@@ -697,6 +697,29 @@ def open_log(
 
 
 # --- opening -------------------------------------------------------------------------------
+def _unique_paths(paths: Sequence[Path]) -> list[Path]:
+    """``paths`` without repeats: a path given twice, or a file inside a folder also given
+    (``logs/*`` next to ``logs/bag``), would double every message. Raises LogReadError when a
+    folder comes after a file inside it (which one was meant is unclear)."""
+    kept: list[tuple[Path, Path]] = []
+    for path in paths:
+        resolved = path.resolve()
+        if any(r == resolved for _, r in kept):
+            logger.warning("%s is given twice; read once", path)
+            continue
+        earlier = next((given for given, r in kept if r in resolved.parents), None)
+        if earlier is not None:
+            logger.warning("%s is already read as part of %s; ignored", path, earlier)
+            continue
+        inside = next((given for given, r in kept if resolved in r.parents), None)
+        if inside is not None:
+            raise LogReadError(
+                f"{path}: holds {inside}, given before it; give the folder or its files, not both"
+            )
+        kept.append((path, resolved))
+    return [given for given, _ in kept]
+
+
 def _open_sources(path: Path) -> list[_Source]:
     if not path.exists():
         raise LogReadError(f"{path}: no such file or folder")
