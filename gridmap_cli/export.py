@@ -396,7 +396,8 @@ def _export_image(path: Path, options: dict[str, Any], outputs: _Outputs, chain:
     _check_outputs_free(outputs)
     grid_map = _process(grid_map, chain, (), str(path))
     with ExitStack() as stack:
-        exporter = _Exporter(outputs, options["out_topic"] or "/grid_map", stack)
+        # one static map: latched, as grid_map's image_to_gridmap demo publishes it
+        exporter = _Exporter(outputs, options["out_topic"] or "/grid_map", stack, latched=True)
         exporter.plan_png(grid_map.layers, [None])
         exporter.export(grid_map, grid_map.timestamp, None)
         exporter.finish()

@@ -205,6 +205,8 @@ def test_image_to_bag(shared_data: Path, tmp_path: Path) -> None:
     )  # fmt: skip
     assert result.exit_code == 0, result.output
     ((_stamp, _, msg),) = _messages(tmp_path / "terrain.bag", 1)["/grid_map"]
+    with AnyReader([tmp_path / "terrain.bag"]) as reader:  # latched, as image_to_gridmap's
+        assert [c.ext.latching for c in reader.connections] == [1]
     m = message_to_grid_map(msg)
     expected = grid_map_from_image(terrain, 0.03, -0.5, 1.0, (1.0, 2.0), color_layer="color")
     assert m.layers == ["elevation", "color"]
