@@ -357,3 +357,21 @@ def test_submap_corner_on_min_edge_near_zero_is_stepped_inside():
     assert info is not None
     assert tuple(info.size) == size
     assert tuple(m.get_submap(q, ql).size) == size
+
+
+def test_submap_information_corner_index_clamped_at_min_edge():
+    # Found by fuzzing: the bounded bottom-right corner of this request lies just inside the
+    # min-x edge, where grid_map's index rounds to the size (38): its getSubmapInformation then
+    # reports 24 rows from row 15, one more than the map has (and getSubmap fails). Ours clamps
+    # the corner index (documented divergence "Positions just inside the min edge").
+    length, res, centre, size = (11.4, 6.8999999999999995), 0.3, (5.7, -99.51), (38, 23)
+    q, ql = (2.936285065451702, -96.14062759387221), (7.640394760729022, 8.130758606430026)
+    m = GridMap(["a"])
+    m.set_geometry((11.4, 6.9), res, centre)
+    assert tuple(float(v) for v in m.length) == length and tuple(m.size) == size
+    want = cpp_submap_information(q, ql, length, centre, res, size)
+    assert want[0] == (15, 0) and want[1] == (24, 14)  # 15 + 24 > 38
+    got = g.get_submap_information(q, ql, length, centre, res, size)
+    assert tuple(got.top_left_index) == (15, 0)
+    assert tuple(got.size) == (23, 14)
+    assert tuple(m.get_submap(q, ql).size) == (23, 14)
