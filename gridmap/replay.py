@@ -1116,6 +1116,7 @@ class Replay:
                 self._open_outputs(stack)
                 self.progress.start(summary.frames_total)
                 first_time = last_time = None
+                interrupted = False
                 try:
                     with self._timed("read"):
                         stream = reader.messages(topics, start_ns, end_ns)
@@ -1140,13 +1141,22 @@ class Replay:
                 except LogReadError as error:
                     summary.stream_error = str(error)
                     self._warn(f"{error}; the part before was processed")
-                self._drain(None)
+                except KeyboardInterrupt:
+                    # Finish the outputs with what was mapped, then report the interruption.
+                    interrupted = True
+                    summary.stream_error = "interrupted"
+                    self.pending.clear()
+                    self._warn("interrupted: finishing the outputs with the frames mapped so far")
+                if not interrupted:
+                    self._drain(None)
                 self.progress.finish()
                 summary.undecodable_messages = reader.skipped
                 if first_time is not None and last_time is not None:
                     summary.log_seconds = (last_time - first_time) / _NS
                 if not summary.useful:
                     # Raising inside the stack discards the partial outputs.
+                    if interrupted:
+                        raise KeyboardInterrupt
                     self._explain_nothing_used(reader, clouds)
                 if self.last_fuse_stamp == self.last_stamp and summary.fused_map is not None:
                     final = summary.fused_map  # the last cloud was just fused
@@ -1157,6 +1167,8 @@ class Replay:
                     with self._timed("png"):
                         self._write_pngs(final, self.png_dir)
         summary.wall_seconds = time.perf_counter() - wall_start
+        if interrupted:
+            raise ReplayInterrupted(summary)
         return summary
 
     def _explain_nothing_used(self, reader: Any, clouds: list[str]) -> None:
@@ -1187,6 +1199,14 @@ class Replay:
         raise MappingNothingUsedError(
             f"{reader.name}: no cloud on {', '.join(clouds)} could be used ({reasons}){hint}"
         )
+
+
+class ReplayInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a replay: the outputs were finished with the frames mapped so far."""
+
+    def __init__(self, summary: ReplaySummary) -> None:
+        super().__init__("replay interrupted")
+        self.summary = summary
 
 
 class MappingNothingUsedError(GridMapError):

@@ -9,7 +9,7 @@ from typing import TextIO
 
 import click
 
-from gridmap.replay import Progress, ReplayOptions, replay
+from gridmap.replay import Progress, ReplayInterrupted, ReplayOptions, replay
 
 
 class ConsoleProgress(Progress):
@@ -235,7 +235,14 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
     )
     err = sys.stderr
     progress = None if quiet else ConsoleProgress(err, sys.stderr.isatty())
-    summary = replay(options, progress)
+    try:
+        summary = replay(options, progress)
+    except ReplayInterrupted as stop:
+        for line in stop.summary.lines():
+            click.echo(line)
+        raise click.ClickException(
+            "interrupted; the outputs hold the frames mapped before the interruption"
+        ) from None
     if progress is None:
         for line in summary.warnings:
             click.echo(f"warning: {line}", err=True)

@@ -329,3 +329,22 @@ def test_unknown_color_layer_falls_back_to_elevation(tmp_path):
     assert "--color-layer nope is not in the fused map" in result.output
     assert "colouring by elevation" in result.output
     assert (tmp_path / "x.rrd").is_file()
+
+
+def test_interrupt_finishes_the_outputs_with_what_was_mapped(tmp_path):
+    from gridmap.replay import Progress, ReplayInterrupted, replay
+
+    class StopAt(Progress):
+        def update(self, frames_done: int) -> None:
+            if frames_done == 10:
+                raise KeyboardInterrupt
+
+    with pytest.raises(ReplayInterrupted) as stop:
+        replay(config=CONFIG, bag=tmp_path / "out.bag", rrd=tmp_path / "out.rrd", progress=StopAt())
+    assert stop.value.summary.frames_used == 9  # the 10th was interrupted before mapping
+    assert "interrupted" in stop.value.summary.stream_error
+    with AnyReader([tmp_path / "out.bag"]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts["/elevation_map_raw"] == 9
+    assert counts["/elevation_map"] >= 1
+    assert (tmp_path / "out.rrd").stat().st_size > 0
