@@ -145,7 +145,7 @@ def test_truncated_bags_raise_one_line_errors(shared_data: Path, tmp_path: Path)
 
 
 def test_folder_with_unusable_metadata_reads_its_storage_files(
-    sample_logs: Path, tmp_path: Path
+    sample_logs: Path, tmp_path: Path, caplog
 ) -> None:
     source = sample_logs / "sample_walk_mcap"
     with open_log(source) as log:
@@ -166,6 +166,18 @@ def test_folder_with_unusable_metadata_reads_its_storage_files(
             (file,) = log.files
             assert file.note.startswith("metadata.yaml not used: ")
     assert "gone.mcap" in file.note
+    # a broken storage file is reported once, as rosbags saw it, without a fallback warning
+    sqlite = sample_logs / "sample_walk_sqlite3"
+    broken = tmp_path / "broken_sqlite"
+    broken.mkdir()
+    (broken / "metadata.yaml").write_bytes((sqlite / "metadata.yaml").read_bytes())
+    db = (sqlite / "sample_walk_sqlite3.db3").read_bytes()
+    (broken / "sample_walk_sqlite3.db3").write_bytes(db[: len(db) // 2])
+    caplog.clear()
+    with pytest.raises(LogReadError) as info:
+        open_log(broken)
+    assert str(info.value).startswith(f"{broken}: cannot read ROS 2 bag: truncated or corrupt")
+    assert "metadata.yaml not used" not in caplog.text
     # metadata without any storage file is still an error
     empty = tmp_path / "only_metadata"
     empty.mkdir()

@@ -720,6 +720,19 @@ def _unique_paths(paths: Sequence[Path]) -> list[Path]:
     return [given for given, _ in kept]
 
 
+def _open_all(files: Sequence[Path]) -> list[_Source]:
+    """Open every storage file; on a failure close the ones already open and re-raise."""
+    sources: list[_Source] = []
+    try:
+        for file in files:
+            sources.extend(_open_sources(file))
+    except BaseException:
+        for source in sources:
+            source.close()
+        raise
+    return sources
+
+
 def _open_sources(path: Path) -> list[_Source]:
     if not path.exists():
         raise LogReadError(f"{path}: no such file or folder")
@@ -736,10 +749,13 @@ def _open_sources(path: Path) -> list[_Source]:
                 # the storage files themselves still hold the messages
                 reason = str(error).removeprefix(f"{path}: ")
                 reason = reason.removeprefix("cannot read ROS 2 bag: ").rstrip(".")
+                try:
+                    sources = _open_all(files)
+                except LogReadError:
+                    raise error from None  # the storage is broken too: the first reason stands
                 logger.warning(
                     "%s: metadata.yaml not used (%s); reading its storage files", path, reason
                 )
-                sources = [source for file in files for source in _open_sources(file)]
                 for source in sources:
                     note = f"metadata.yaml not used: {reason}"
                     source.note = f"{source.note}; {note}" if source.note else note
@@ -749,7 +765,7 @@ def _open_sources(path: Path) -> list[_Source]:
         if not files:
             raise LogReadError(f"{path}: not a ROS 2 bag folder (no metadata.yaml, no .mcap/.db3)")
         logger.info("%s has no metadata.yaml; reading its %d storage files", path, len(files))
-        return [source for file in files for source in _open_sources(file)]
+        return _open_all(files)
     try:
         with path.open("rb") as stream:
             head = stream.read(16)
