@@ -545,3 +545,19 @@ def test_a_log_given_twice_is_read_once(sample_logs: Path, tmp_path: Path, caplo
         assert log.message_count == count and [f.path for f in log.files] == [folder]
     with pytest.raises(LogReadError, match="give the folder or its files, not both"):
         open_log([inner, folder])
+
+
+def test_files_cut_inside_their_magic_say_truncated(sample_logs: Path, tmp_path: Path) -> None:
+    bag = (sample_logs / "sample_walk.bag").read_bytes()
+    mcap = (sample_logs / "sample_walk_mcap" / "sample_walk_mcap.mcap").read_bytes()
+    for data, kind, suffix in ((bag, "ROS 1 bag", ".bag"), (mcap, "MCAP file", ".mcap")):
+        for size in (4, 7):
+            path = tmp_path / f"cut{size}{suffix}"
+            path.write_bytes(data[:size])
+            with pytest.raises(LogReadError) as info:
+                open_log(path)
+            assert str(info.value) == f"{path}: {kind} truncated after {size} bytes"
+    short = tmp_path / "hash.bag"
+    short.write_bytes(b"#!")  # too short to tell: not claimed as a cut bag
+    with pytest.raises(LogReadError, match="not a ROS log"):
+        open_log(short)

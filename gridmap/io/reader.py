@@ -773,6 +773,9 @@ def _open_sources(path: Path) -> list[_Source]:
         raise LogReadError(f"{path}: cannot open ({error.strerror})") from None
     if not head:
         raise LogReadError(f"{path}: empty file")
+    for magic, kind in ((_ROSBAG1_MAGIC, "ROS 1 bag"), (_MCAP_MAGIC + b"0\r\n", "MCAP file")):
+        if 4 <= len(head) < len(magic) and magic.startswith(head):
+            raise LogReadError(f"{path}: {kind} truncated after {len(head)} bytes")
     if head.startswith(_ROSBAG1_MAGIC):
         return [_RosbagsSource(path, 1)]
     if head.startswith(_MCAP_MAGIC):
