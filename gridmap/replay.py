@@ -109,6 +109,7 @@ class ReplayOptions:
     pose_tolerance: float = 0.1
     stamps: str = "auto"
     pose_wait: float = 0.5
+    pose_history: float = 30.0
     rrd_max_points: int = 20_000
     color_layer: str | None = None
     decimate: int = 1
@@ -414,8 +415,9 @@ class Replay:
         self.progress = progress or Progress()
         self.summary = ReplaySummary()
         self.tolerance_ns = int(options.pose_tolerance * _NS)
-        self.frames = FrameTree()
-        self.poses = PoseTrack()
+        keep = int(options.pose_history * _NS)
+        self.frames = FrameTree(keep)
+        self.poses = PoseTrack(keep)
         self.pending: deque[_Pending] = deque()
         self.frames_done = 0
         self.mapper: Any = None
