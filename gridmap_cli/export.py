@@ -78,7 +78,8 @@ def _parse_selection(
             f"{source}: --index {position} is out of range: the topic has {_messages(count)} "
             f"(use 0..{count - 1}, or -{count}..-1 from the end)"
         )
-    return _Selection([position % count], f"index {position}")
+    label = "the last" if index is None else f"index {position}"
+    return _Selection([position % count], label)
 
 
 def _messages(count: int) -> str:

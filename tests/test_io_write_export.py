@@ -133,6 +133,7 @@ def test_topic_choice_and_selection(multi_log: Path, tmp_path: Path) -> None:
 
     result = _run(multi_log, "--topic", "/a", "--bag", tmp_path / "one.bag")  # default: the last
     assert result.exit_code == 0, result.output
+    assert f"exported {multi_log} /a (the last: 1 of 3)" in result.output
     ((stamp, _, msg),) = _messages(tmp_path / "one.bag", 1)["/a"]
     assert stamp == 3 * 10**9 and msg.info.header.stamp.sec == 3  # ROS 1 layout
 
