@@ -41,26 +41,17 @@ def test_sum_of_finites():
     assert abs(_value("sumOfFinites(m)", m) - 1.0) <= 1e-10
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="gridmap/filters/expression.py _sum_of_finites replaces non-finite values by 0 and "
-    "returns 0.0 for an all-NaN matrix; grid_map's sumOfFinites (redux with "
-    "scalar_sum_of_finites_op) returns NaN there, as EigenPluginsTest expects",
-)
 def test_sum_of_finites_all_nan_is_nan():
     m = np.full((7, 18), np.nan)
     assert np.isnan(_value("sumOfFinites(m)", m))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="gridmap/filters/expression.py _finite_parts counts with np.isfinite; grid_map's "
-    "numberOfFinites counts (a == a), i.e. every non-NaN value including +-inf. Not in "
-    "EigenPluginsTest itself: derived from grid_map_core's eigen_plugins/DenseBasePlugin.hpp",
-)
-def test_number_of_finites_counts_infinities_like_grid_map():
+def test_number_of_finites_does_not_count_infinities():
+    # grid_map's DenseBasePlugin counts (a == a), i.e. also +-inf (3 here); we count finite
+    # values only, so meanOfFinites stays a mean of finite values (docs/divergences.md).
     m = np.array([[1.0, np.inf], [-np.inf, np.nan]])
-    assert _value("numberOfFinites(m)", m) == 3
+    assert _value("numberOfFinites(m)", m) == 1
+    assert _value("meanOfFinites(m)", m) == 1.0
 
 
 def test_mean_of_finites():

@@ -181,7 +181,10 @@ def _finite_parts(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _sum_of_finites(v: np.ndarray) -> np.ndarray:
-    return np.where(np.isfinite(v), v, 0.0).sum(axis=_AXES, keepdims=True)
+    # As grid_map's scalar_sum_of_finites_op: NaN when there is no finite value at all.
+    finite, count = _finite_parts(v)
+    total = np.where(finite, v, 0.0).sum(axis=_AXES, keepdims=True)
+    return np.where(count > 0, total, np.nan)
 
 
 def _mean_of_finites(v: np.ndarray) -> np.ndarray:
