@@ -109,6 +109,8 @@ def _png_paths(folder: Path, layers: Sequence[str], index: int | None) -> dict[s
 def _choose_topic(reader: Any, topic: str | None) -> str:
     grid_topics = reader.topics_of_type(GRID_MAP_MSGTYPE)
     if topic is not None:
+        if topic not in reader.topics and f"/{topic}" in reader.topics:
+            topic = f"/{topic}"  # "elevation_map" for "/elevation_map", as ROS resolves it
         if topic not in reader.topics:
             known = ", ".join(grid_topics) or "none"
             raise LogReadError(f"{reader.name}: no topic {topic} (GridMap topics: {known})")

@@ -154,6 +154,8 @@ def test_topic_choice_and_selection(multi_log: Path, tmp_path: Path) -> None:
         f"Error: {multi_log} /b: --range 1: selects nothing: the topic has 1 message (0..0)"
     )
     assert not (tmp_path / "w.npz").exists()
+    result = _run(multi_log, "--topic", "b", "--npz", tmp_path / "relative.npz")
+    assert result.exit_code == 0 and f"exported {multi_log} /b " in result.output
     result = _run(multi_log, "--topic", "/nope", "--npz", tmp_path / "y.npz")
     assert result.exit_code == 1 and "no topic /nope (GridMap topics: /a, /b)" in result.output
     result = _run(multi_log, "--topic", "/b", "--layer", "height", "--npz", tmp_path / "y.npz")
