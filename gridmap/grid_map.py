@@ -522,8 +522,9 @@ class GridMap:
     def at_position(self, layer: str, position: Sequence[float], method: str = "nearest") -> float:
         """Value at ``position``; ``method`` is nearest, linear, cubic_convolution or cubic.
 
-        Higher-order methods fall back (cubic → linear → nearest) where their stencil leaves the
-        map or meets NaN. A position outside the map raises IndexError.
+        Both cubic methods clamp their stencil to the map's edge cells and fall back to linear
+        where the result is not finite; linear falls back to nearest where its 2×2 block leaves
+        the map. A position outside the map raises IndexError.
         """
         from gridmap import interpolation
 
