@@ -200,6 +200,7 @@ def test_target_region_equals_the_whole_map_there():
     assert np.isnan(part.elevation[~target]).all()
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # no NaN cast to integer keys
 @pytest.mark.parametrize("tail_steps", [0, 1, 3])
 def test_bounds_match_the_original_ecdf_on_a_random_map(tail_steps, monkeypatch):
     """Lower/upper bounds of the vectorized fusion = per-cell ECDF quantiles (reference class).

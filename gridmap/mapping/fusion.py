@@ -386,8 +386,8 @@ def _packed_quantile(
     rows = np.arange(s, dtype=np.int64)
     vq = values.T.astype(np.float64) - vmin  # (M, S): numpy sorts contiguous rows fastest
     vq *= scale
-    with np.errstate(invalid="ignore"):  # NaN (invalid) entries are overwritten below
-        key = vq.astype(np.int64)
+    np.copyto(vq, 0.0, where=~valid.T)  # NaN (invalid neighbours) cannot be cast to integers
+    key = vq.astype(np.int64)
     # invalid entries sort last, each with its own value so that they never tie
     np.copyto(key, (2**_VALUE_BITS + rows)[None, :], where=~valid.T)
     key <<= bits

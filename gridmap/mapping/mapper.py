@@ -641,8 +641,9 @@ def _exact_index(
     np.subtract(p, 0.5 * length, out=t)
     t -= centre
     t /= -r
-    with np.errstate(invalid="ignore"):
-        idx = t.astype(np.int64)
+    # far outside points (|t| beyond int64) would not cast; inside ones lie in 0 … n
+    np.clip(t, -1.0, float(n), out=t)
+    idx = t.astype(np.int64)
     np.minimum(idx, n - 1, out=idx)  # inside points truncate to 0 … n (as the core)
     return idx, ok
 
