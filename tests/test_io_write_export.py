@@ -464,3 +464,25 @@ def test_layers_with_colliding_file_names_get_distinct_pngs(tmp_path: Path) -> N
         back = grid_map_from_image(tmp_path / "png" / file)
         assert back.layers == [layer]
         assert float(back.get_unwrapped(layer)[1, 1]) == pytest.approx(m.layers.index(layer))
+
+
+def test_png_of_a_moved_map_is_oriented_up_x_left_y(tmp_path: Path) -> None:
+    m = GridMap(["elevation"])
+    m.set_geometry((0.6, 0.4), 0.1, (0.0, 0.0))  # 6 x 4 cells
+    m.move((0.23, -0.12))  # wraps the buffer; the centre snaps to (0.2, -0.1)
+    assert tuple(m.start_index) != (0, 0)
+    x, y = m.cell_positions()
+    m["elevation"][:] = x + 10 * y  # every cell a distinct value, from its position only
+    log = tmp_path / "moved.mcap"
+    with BagWriter(log) as bag:
+        bag.write("/map", 1, grid_map_to_message(m, bag.typestore))
+    assert _run(log, "--png", tmp_path / "png").exit_code == 0
+    with Image.open(tmp_path / "png" / "elevation.png") as pil:
+        grey = np.asarray(pil).astype(np.float64)
+    assert grey.shape == (6, 4)
+    # pixel (r, c) is the cell at x = x_max - r·res, y = y_max - c·res (image up = +x, left = +y)
+    rows, cols = np.meshgrid(np.arange(6), np.arange(4), indexing="ij")
+    cx, cy = 0.2 + 0.25 - 0.1 * rows, -0.1 + 0.15 - 0.1 * cols
+    value = cx + 10 * cy
+    expected = np.rint((value - value.min()) / (value.max() - value.min()) * 65535)
+    np.testing.assert_allclose(grey, expected, atol=1)
