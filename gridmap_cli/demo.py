@@ -10,23 +10,6 @@ import click
 
 from gridmap.demos import DEMOS, demo_module
 
-# CLI option name -> keyword of the demos' run() functions that take it
-_DEMO_OPTIONS = {
-    "duration": "duration",
-    "rate": "rate",
-    "steps": "steps",
-    "seed": "seed",
-    "smoother": "smoother",
-    "image": "image",
-    "resolution": "resolution",
-    "min_height": "min_height",
-    "max_height": "max_height",
-    "iterators": "iterators",
-    "cells_per_frame": "cells_per_frame",
-    "methods": "methods",
-    "config": "config",
-}
-
 
 def _demo_list() -> str:
     width = max(len(name) for name in DEMOS)
@@ -92,7 +75,8 @@ def demo(name: str | None, rrd: Path | None, overwrite: bool, **options: Any) ->
     module = demo_module(name)
     accepted = set(inspect.signature(module.run).parameters)
     given = {key: value for key, value in options.items() if value not in (None, ())}
-    wrong = sorted(key for key in given if _DEMO_OPTIONS[key] not in accepted)
+    # the options are named as the demos' run() keywords; a demo takes only some of them
+    wrong = sorted(key for key in given if key not in accepted)
     if wrong:
         flags = ", ".join(
             "--" + key.replace("_", "-").rstrip("s")
@@ -101,9 +85,8 @@ def demo(name: str | None, rrd: Path | None, overwrite: bool, **options: Any) ->
             for key in wrong
         )
         raise click.UsageError(f"demo {name!r} does not take {flags}")
-    kwargs = {_DEMO_OPTIONS[key]: value for key, value in given.items()}
     rrd = rrd if rrd is not None else Path(f"{name}.rrd")
-    result = module.run(rrd=rrd, overwrite=overwrite, **kwargs)
+    result = module.run(rrd=rrd, overwrite=overwrite, **given)
     for line in result.lines:
         click.echo(line)
     click.echo(f"recording written to {result.rrd} (open it with: rerun {result.rrd})")
