@@ -367,7 +367,8 @@ def _export_log(
                     planned = True
                 exporter.export(grid_map, log_time, None if single else k)
             exporter.finish()
-        return f"{reader.name} {topic} ({selection.label}: {len(selection.indices)} of {count})"
+        chosen = len(selection.indices)
+        return f"{reader.name} {topic} ({chosen} of {_messages(count)}: {selection.label})"
 
 
 def _process(grid_map: Any, chain: Any, layers: Sequence[str], source: str) -> Any:
@@ -498,6 +499,13 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
     LOG is a ROS 1 .bag, a ROS 2 bag folder or a .mcap/.db3 file; or an image (PNG…), which
     becomes a GridMap (needs --resolution, --min and --max unless the PNG was written by
     gridmap). --bag writes the other ROS version (or the same) by its name.
+
+    \b
+    Examples:
+      gridmap export run.bag --png maps/                the last map, one PNG per layer
+      gridmap export run.bag --all --bag run_ros2       every map into a ROS 2 bag (MCAP)
+      gridmap export run_ros2 --range -10: --npz m.npz  the last 10 maps as NumPy arrays
+      gridmap export terrain.png --resolution 0.03 --min 0 --max 1 --bag terrain.bag
     """
     outputs = _Outputs(
         png=options["png"],

@@ -38,6 +38,13 @@ def info(log: tuple[Path, ...], msg_path: tuple[Path, ...], no_details: bool) ->
     LOG is a ROS 1 .bag, a ROS 2 bag folder, a .mcap / .db3 file (MCAP with ROS 1 encoding
     too), or several of them read as one log; or .pcd / .ply point clouds, or images (what
     `gridmap export IMAGE` would make of them).
+
+    \b
+    Examples:
+      gridmap info run.bag                    a ROS 1 bag
+      gridmap info rosbag2_2024_05_01/        a ROS 2 bag folder (or its .mcap / .db3)
+      gridmap info part1.mcap part2.mcap      several files as one log
+      gridmap info maps/elevation.png         what export recorded in a PNG
     """
     summaries = _summaries()
     files = [summaries.get(path.suffix.lower()) for path in log]

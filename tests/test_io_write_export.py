@@ -125,6 +125,7 @@ def test_topic_choice_and_selection(multi_log: Path, tmp_path: Path) -> None:
 
     result = _run(multi_log, "--topic", "/a", "--range", "1:", "--npz", tmp_path / "r.npz")
     assert result.exit_code == 0, result.output
+    assert f"exported {multi_log} /a (2 of 3 messages: range 1:)" in result.output
     maps = load_npz(tmp_path / "r.npz")
     assert [m.timestamp for m in maps] == [2 * 10**9, 3 * 10**9]
     np.testing.assert_array_equal(
@@ -133,7 +134,7 @@ def test_topic_choice_and_selection(multi_log: Path, tmp_path: Path) -> None:
 
     result = _run(multi_log, "--topic", "/a", "--bag", tmp_path / "one.bag")  # default: the last
     assert result.exit_code == 0, result.output
-    assert f"exported {multi_log} /a (the last: 1 of 3)" in result.output
+    assert f"exported {multi_log} /a (1 of 3 messages: the last)" in result.output
     ((stamp, _, msg),) = _messages(tmp_path / "one.bag", 1)["/a"]
     assert stamp == 3 * 10**9 and msg.info.header.stamp.sec == 3  # ROS 1 layout
 
