@@ -130,6 +130,7 @@ def view(
         raise OutputError(f"{rrd}: exists; pass --overwrite to replace it")
     if not rrd.parent.is_dir():
         raise OutputError(f"{rrd}: folder {rrd.parent} does not exist")
+    part = rrd.with_suffix(".rrd.part")  # renamed to rrd once complete
     with open_log(log) as reader:
         chosen = _pick_topic(reader, topic, config.grid_map_topic, log)
         entity = entity_for_topic(chosen)
@@ -145,16 +146,15 @@ def view(
                     logger.warning("skipped a message: %s", error)
                     skipped += 1
                     continue
+                config.check(grid_map)  # a layer the map lacks: the first map fails before writing
                 if rec is None:
-                    config.check(grid_map)  # a layer the map lacks: stop before writing
                     blueprint = replay_blueprint(
                         map_paths=[entity],
                         layers=grid_map.layers if images else [],
                         stats_path=None,
                     )
-                    rec = new_recording("gridmap_view", rrd.with_suffix(".rrd.part"), blueprint)
+                    rec = new_recording("gridmap_view", part, blueprint)
                 set_time(rec, message.stamp)  # the header stamp (log time without a header)
-                config.check(grid_map)
                 config.visualize(rec, entity, grid_map)
                 if images:
                     for layer in grid_map.layers:
@@ -166,22 +166,19 @@ def view(
             # a corrupt message mid-log: keep what was read before it
             logger.warning("stopped reading %s: %s", log, error)
             click.echo(f"warning: stopped at a broken message: {error}", err=True)
-        except ConfigError as error:
+        except BaseException as error:
             if rec is not None:
                 close_recording(rec)
-                rrd.with_suffix(".rrd.part").unlink(missing_ok=True)
-            raise ConfigError(f"{config_path or 'default view'}: {error}") from None
-        except BaseException:
-            if rec is not None:
-                close_recording(rec)
-                rrd.with_suffix(".rrd.part").unlink(missing_ok=True)
+                part.unlink(missing_ok=True)
+            if isinstance(error, ConfigError):
+                raise ConfigError(f"{config_path or 'default view'}: {error}") from None
             raise
         if rec is None:
             raise LogReadError(
                 f"{log}: none of the {skipped} GridMap messages on {chosen} could be read"
             )
         close_recording(rec)
-        rrd.with_suffix(".rrd.part").replace(rrd)
+        part.replace(rrd)
     names = ", ".join(f"{v.name} ({v.type_name})" for v in config.visualizations)
     click.echo(f"{count} GridMap message(s) from {chosen} → {rrd}")
     click.echo(f"  entity {entity}: {names}" + (", layer images" if images else ""))
