@@ -156,6 +156,7 @@ def test_folder_with_unusable_metadata_reads_its_storage_files(
         "not_rosbag2": "just: [a, list]\n",
         "names_a_missing_file": metadata.replace("sample_walk_mcap.mcap", "gone.mcap"),
     }
+    notes = {}
     for name, text in cases.items():
         folder = tmp_path / name
         folder.mkdir()
@@ -165,7 +166,20 @@ def test_folder_with_unusable_metadata_reads_its_storage_files(
             assert [(m.topic, m.log_time) for m in log.messages()] == expected
             (file,) = log.files
             assert file.note.startswith("metadata.yaml not used: ")
-    assert "gone.mcap" in file.note
+            notes[name] = file.note
+    assert notes["not_rosbag2"] == (
+        "metadata.yaml not used: metadata.yaml has no 'rosbag2_bagfile_information' entry"
+    )
+    assert "gone.mcap" in notes["names_a_missing_file"]
+    # metadata alone (no storage file) that is not rosbag2's: one line saying so
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "metadata.yaml").write_text("just: [a, list]\n")
+    with pytest.raises(LogReadError) as info:
+        open_log(alone)
+    assert str(info.value) == (
+        f"{alone}: cannot read ROS 2 bag: metadata.yaml has no 'rosbag2_bagfile_information' entry"
+    )
     # a broken storage file is reported once, as rosbags saw it, without a fallback warning
     sqlite = sample_logs / "sample_walk_sqlite3"
     broken = tmp_path / "broken_sqlite"

@@ -853,6 +853,9 @@ def _rosbag1_missing_index(path: Path, error: Exception) -> str | None:
 def _describe_open_error(error: Exception, ros_version: int) -> str:
     text = _first_line(error)
     kind = "ROS 1 bag" if ros_version == 1 else "ROS 2 bag"
+    missing_key = re.search(r"metadata key is missing KeyError\('([^']+)'\)", text)
+    if missing_key:  # rosbags' wording for a metadata.yaml without a required entry
+        return f"cannot read {kind}: metadata.yaml has no '{missing_key[1]}' entry"
     lowered = text.lower()
     words = ("index", "unpack", "header", "truncat", "eof", "seek", "magic", "malformed", "damaged")
     if any(word in lowered for word in words):
