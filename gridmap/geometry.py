@@ -200,6 +200,18 @@ def _int_points(values: Any, name: str) -> np.ndarray:
     return arr
 
 
+def _map_args(
+    map_length: Any, map_position: Any, resolution: Any, buffer_size: Any, buffer_start_index: Any
+) -> tuple[float, float, float, float, float, int, int, int, int]:
+    """The checked map geometry (lx, ly, cx, cy, r, n0, n1, s0, s1) the private helpers take."""
+    lx, ly = _positive_pair(map_length, "map_length")
+    cx, cy = _float_pair(map_position, "map_position")
+    r = _resolution(resolution)
+    n0, n1 = _size_pair(buffer_size)
+    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
+    return lx, ly, cx, cy, r, n0, n1, s0, s1
+
+
 def _index_array(i: int, j: int) -> np.ndarray:
     return np.array((i, j), dtype=int)
 
@@ -288,12 +300,8 @@ def get_position_from_index(
 ) -> np.ndarray | None:
     """Centre of the cell at buffer ``index``, or None when the index is out of range."""
     i, j = _int_pair(index, "index")
-    lx, ly = _positive_pair(map_length, "map_length")
-    cx, cy = _float_pair(map_position, "map_position")
-    r = _resolution(resolution)
-    n0, n1 = _size_pair(buffer_size)
-    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
-    p = _position_from_index(i, j, lx, ly, cx, cy, r, n0, n1, s0, s1)
+    args = _map_args(map_length, map_position, resolution, buffer_size, buffer_start_index)
+    p = _position_from_index(i, j, *args)
     return None if p is None else _position_array(*p)
 
 
@@ -307,12 +315,8 @@ def get_index_from_position(
 ) -> np.ndarray | None:
     """Buffer index of the cell containing ``position``, or None when it is outside the map."""
     px, py = _float_pair(position, "position")
-    lx, ly = _positive_pair(map_length, "map_length")
-    cx, cy = _float_pair(map_position, "map_position")
-    r = _resolution(resolution)
-    n0, n1 = _size_pair(buffer_size)
-    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
-    idx = _index_from_position(px, py, lx, ly, cx, cy, r, n0, n1, s0, s1)
+    args = _map_args(map_length, map_position, resolution, buffer_size, buffer_start_index)
+    idx = _index_from_position(px, py, *args)
     return None if idx is None else _index_array(*idx)
 
 
@@ -565,12 +569,8 @@ def get_submap_information(
     qlx, qly = _float_pair(requested_length, "requested_length")
     if qlx < 0 or qly < 0 or math.isinf(qlx) or math.isinf(qly):
         raise ValueError(f"requested_length must be non-negative, got {requested_length!r}")
-    lx, ly = _positive_pair(map_length, "map_length")
-    cx, cy = _float_pair(map_position, "map_position")
-    r = _resolution(resolution)
-    n0, n1 = _size_pair(buffer_size)
-    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
-    info = _submap_information(qx, qy, qlx, qly, lx, ly, cx, cy, r, n0, n1, s0, s1)
+    args = _map_args(map_length, map_position, resolution, buffer_size, buffer_start_index)
+    info = _submap_information(qx, qy, qlx, qly, *args)
     if info is None:
         return None
     top_left, size, pos, length, requested = info
@@ -793,11 +793,9 @@ def get_indices_from_positions(
     Returns (indices (N, 2) int, inside (N,) bool); rows outside the map (or NaN) hold −1.
     """
     pts = _as_points(positions, "positions", np.float64)
-    lx, ly = _positive_pair(map_length, "map_length")
-    cx, cy = _float_pair(map_position, "map_position")
-    r = _resolution(resolution)
-    n0, n1 = _size_pair(buffer_size)
-    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
+    lx, ly, cx, cy, r, n0, n1, s0, s1 = _map_args(
+        map_length, map_position, resolution, buffer_size, buffer_start_index
+    )
     return _indices_from_points(pts, lx, ly, cx, cy, r, n0, n1, s0 % n0, s1 % n1)
 
 
@@ -833,9 +831,7 @@ def get_positions_from_indices(
     idx = _as_points(indices, "indices", None)
     if not np.issubdtype(idx.dtype, np.integer):
         raise ValueError(f"indices must be integers, got dtype {idx.dtype}")
-    lx, ly = _positive_pair(map_length, "map_length")
-    cx, cy = _float_pair(map_position, "map_position")
-    r = _resolution(resolution)
-    n0, n1 = _size_pair(buffer_size)
-    s0, s1 = _int_pair(buffer_start_index, "buffer_start_index")
+    lx, ly, cx, cy, r, n0, n1, s0, s1 = _map_args(
+        map_length, map_position, resolution, buffer_size, buffer_start_index
+    )
     return _points_from_indices(idx, lx, ly, cx, cy, r, n0, n1, s0 % n0, s1 % n1)
