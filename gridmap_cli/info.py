@@ -83,8 +83,11 @@ def format_log_info(reader: Any, details: bool = True) -> str:
     lines.append(f"{'ROS version:':<14}{reader.ros_version}")
     lines.append(f"{'Storage:':<14}{', '.join(storages)}")
     lines.append(f"{'Duration:':<14}{reader.duration / 1e9:.9f} s")
-    lines.append(f"{'Start:':<14}{_format_time(reader.start_time)}")
-    lines.append(f"{'End:':<14}{_format_time(reader.end_time)}")
+    empty = reader.message_count == 0
+    lines.append(
+        f"{'Start:':<14}{'none (no messages)' if empty else _format_time(reader.start_time)}"
+    )
+    lines.append(f"{'End:':<14}{'none (no messages)' if empty else _format_time(reader.end_time)}")
     lines.append(f"{'Messages:':<14}{reader.message_count}")
     lines.append(f"Topics ({len(reader.topics)}):")
     name_width = max((len(n) for n in reader.topics), default=0)

@@ -215,3 +215,15 @@ def test_info_still_summarizes_a_log_whose_first_cloud_is_corrupt(
         result.output,
     )
     assert "Traceback" not in result.output
+
+
+def test_info_of_an_empty_log_has_no_start_and_end(tmp_path: Path) -> None:
+    from gridmap.io.writer import BagWriter
+
+    path = tmp_path / "empty"
+    with BagWriter(path) as bag:
+        bag.add_topic("/map", "grid_map_msgs/msg/GridMap")
+    result = run(str(path))
+    assert result.exit_code == 0, result.output
+    assert "Start:        none (no messages)\nEnd:          none (no messages)\n" in result.output
+    assert re.search(r"/map\s+grid_map_msgs/msg/GridMap\s+0 msgs", result.output)
