@@ -58,6 +58,14 @@ def _rigid(
     return out
 
 
+def _finite_position(position: Any) -> tuple[float, float]:
+    """A map position: two finite floats (ValueError naming the problem otherwise)."""
+    px, py = _g._float_pair(position, "position")
+    if math.isinf(px) or math.isinf(py):
+        raise ValueError(f"position must be finite, got {position!r}")
+    return px, py
+
+
 def _round_half_away(value: float) -> int:
     """C's round(): halves go away from zero (Python's round() goes to even)."""
     magnitude = abs(value)
@@ -149,9 +157,7 @@ class GridMap:
         """
         lx, ly = _g._positive_pair(length, "length")
         r = _g._resolution(resolution)
-        px, py = _g._float_pair(position, "position")
-        if math.isinf(px) or math.isinf(py):
-            raise ValueError(f"position must be finite, got {position!r}")
+        px, py = _finite_position(position)
         n0, n1 = _round_half_away(lx / r), _round_half_away(ly / r)
         if n0 < 1 or n1 < 1:
             raise ValueError(f"length {tuple(length)!r} is less than half a cell at resolution {r}")
@@ -211,10 +217,7 @@ class GridMap:
 
     def set_position(self, position: Sequence[float]) -> None:
         """Set the map's position without moving the data (grid_map's setPosition)."""
-        px, py = _g._float_pair(position, "position")
-        if math.isinf(px) or math.isinf(py):
-            raise ValueError(f"position must be finite, got {position!r}")
-        self._position = (px, py)
+        self._position = _finite_position(position)
 
     def set_start_index(self, index: Sequence[int]) -> None:
         """Set the buffer start index (the data is not moved)."""
