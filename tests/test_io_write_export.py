@@ -487,3 +487,33 @@ def test_png_of_a_moved_map_is_oriented_up_x_left_y(tmp_path: Path) -> None:
     value = cx + 10 * cy
     expected = np.rint((value - value.min()) / (value.max() - value.min()) * 65535)
     np.testing.assert_allclose(grey, expected, atol=1)
+
+
+def test_npz_round_trip_and_bad_archives(tmp_path: Path) -> None:
+    from gridmap.errors import LogReadError
+    from gridmap.io.npz import save_npz
+
+    maps = [_map(0), _map(1)]
+    maps[1].move((0.25, 0.0))  # a wrapped buffer: the archive holds unwrapped layers
+    save_npz(maps, tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as archive:  # the documented layout, read independently
+        assert archive["layers/elevation"].shape == (2, 6, 4)
+        np.testing.assert_array_equal(
+            archive["layers/elevation"][1], maps[1].get_unwrapped("elevation")
+        )
+        np.testing.assert_array_equal(archive["timestamp"], [10**9, 2 * 10**9])
+    back = load_npz(tmp_path / "m.npz")
+    for a, b in zip(back, maps, strict=True):
+        np.testing.assert_allclose(a.position, b.position)
+        np.testing.assert_array_equal(a.get_unwrapped("elevation"), b.get_unwrapped("elevation"))
+    junk = tmp_path / "junk.npz"
+    junk.write_text("not an archive")
+    with pytest.raises(LogReadError) as info:
+        load_npz(junk)
+    assert str(info.value) == f"{junk}: not a gridmap .npz archive (not a zip file)"
+    other = tmp_path / "other.npz"
+    np.savez(other, a=np.zeros(3))
+    with pytest.raises(
+        LogReadError, match=r"other\.npz: not a gridmap \.npz archive \(layer_names"
+    ):
+        load_npz(other)

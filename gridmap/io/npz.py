@@ -79,6 +79,9 @@ def load_npz(path: Path | str) -> list[GridMap]:
     from gridmap.grid_map import GridMap
 
     try:
+        with Path(path).open("rb") as stream:
+            if stream.read(4) != b"PK\x03\x04":  # .npz files are zip archives
+                raise LogReadError(f"{path}: not a gridmap .npz archive (not a zip file)")
         with np.load(path, allow_pickle=False) as archive:
             names = [str(n) for n in archive["layer_names"]]
             layers = {n: archive[_LAYER_PREFIX + n] for n in names}
@@ -91,7 +94,8 @@ def load_npz(path: Path | str) -> list[GridMap]:
     except FileNotFoundError:
         raise LogReadError(f"{path}: no such file") from None
     except (OSError, KeyError, ValueError) as error:
-        raise LogReadError(f"{path}: not a gridmap .npz archive ({error})") from None
+        reason = str(error).strip("'")
+        raise LogReadError(f"{path}: not a gridmap .npz archive ({reason})") from None
     maps = []
     for k in range(len(positions)):
         m = GridMap()
