@@ -459,13 +459,15 @@ def _export_image(path: Path, options: dict[str, Any], outputs: _Outputs, chain:
     "--min",
     "value_min",
     type=float,
-    help="Image input: height of black. Log input: value of black / occupancy 0.",
+    help="Log input: value of black / occupancy 0 (below --max; default the layer's minimum). "
+    "Image input: height of black.",
 )
 @click.option(
     "--max",
     "value_max",
     type=float,
-    help="Image input: height of white. Log input: value of white / occupancy 100.",
+    help="Log input: value of white / occupancy 100 (default the layer's maximum). "
+    "Image input: height of white.",
 )
 @click.option(
     "--resolution", type=click.FloatRange(min=0, min_open=True), help="Image input: m/px."
