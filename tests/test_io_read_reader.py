@@ -575,3 +575,30 @@ def test_files_cut_inside_their_magic_say_truncated(sample_logs: Path, tmp_path:
     short.write_bytes(b"#!")  # too short to tell: not claimed as a cut bag
     with pytest.raises(LogReadError, match="not a ROS log"):
         open_log(short)
+
+
+def test_truncated_mcap_out_of_order_comes_out_sorted(tmp_path: Path) -> None:
+    from mcap.writer import Writer
+
+    store = get_typestore(2)
+    string = store.types["std_msgs/msg/String"]
+    times = [50, 30, 100, 80, 200, 190, 195, 300, 260, 400]  # at most 50 ns late
+    path = tmp_path / "late.mcap"
+    with path.open("wb") as stream:
+        writer = Writer(stream, chunk_size=64)  # a chunk every message or two
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
+        channel = writer.register_channel("/chatter", "cdr", schema)
+        for k, time in enumerate(times):
+            data = bytes(store.serialize_cdr(string(data=f"m{k}"), "std_msgs/msg/String"))
+            writer.add_message(channel, log_time=time, data=data, publish_time=time)
+        writer.finish()
+    cut = tmp_path / "late_cut.mcap"
+    cut.write_bytes(path.read_bytes()[:-20])  # the footer is gone, every chunk is complete
+    with open_log(cut) as log:
+        assert "truncated" in log.files[0].note
+        got = [(m.log_time, m.msg.data) for m in log.messages()]
+        assert got == sorted((t, f"m{k}") for k, t in enumerate(times))
+        window = [m.log_time for m in log.messages(start=80, end=195)]
+        assert window == [t for t in sorted(times) if 80 <= t <= 195]
+        assert log.first_message("/chatter").log_time == 30

@@ -354,8 +354,9 @@ class _TruncatedMcapSource(_McapSource):
 
     Its summary section is missing, so the records are read from the start with mcap's
     StreamReader up to the cut: every complete chunk (and unchunked message) before it is kept,
-    the incomplete last one is dropped. Messages stream in file order; they are sorted in memory
-    only if the file's log times are out of order.
+    the incomplete last one is dropped. Messages are put in log-time order through a heap that
+    holds only the messages within the file's largest lateness (how far a log time falls behind
+    the latest one before it, measured when the file is opened; 0 for a file in order).
     """
 
     def __init__(self, path: Path) -> None:
@@ -365,8 +366,8 @@ class _TruncatedMcapSource(_McapSource):
         self.path = path
         summary = Summary()
         counts: dict[int, int] = {}
-        self.in_order = True
-        start = end = previous = None
+        self.lateness = 0
+        start = end = None
         total = 0
         self.cut = ""
         self.readable = 0
@@ -379,10 +380,9 @@ class _TruncatedMcapSource(_McapSource):
                 counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
                 time = record.log_time
                 start = time if start is None else min(start, time)
+                if end is not None and time < end:
+                    self.lateness = max(self.lateness, end - time)
                 end = time if end is None else max(end, time)
-                if previous is not None and time < previous:
-                    self.in_order = False
-                previous = time
                 total += 1
         size = path.stat().st_size
         if not total:
@@ -434,25 +434,31 @@ class _TruncatedMcapSource(_McapSource):
         from mcap.records import Message
 
         by_id = {c.native: c for c in channels}
-
-        def stream() -> Iterator[tuple[int, _Channel, bytes]]:
-            for record in self._records():
-                if not isinstance(record, Message):
-                    continue
-                target = by_id.get(record.channel_id)
-                time = record.log_time
-                if target is None or (start is not None and time < start):
-                    continue
-                if stop is not None and time >= stop:
-                    if self.in_order:
-                        return
-                    continue
-                yield time, target, record.data
-
-        if self.in_order:
-            yield from stream()
-        else:
-            yield from sorted(stream(), key=lambda item: item[0])
+        # every later message's time is at least (latest time so far - lateness): what lies
+        # below that in the heap can go out in order
+        heap: list[tuple[int, int, _Channel, bytes]] = []
+        latest: int | None = None
+        for order, record in enumerate(self._records()):
+            if not isinstance(record, Message):
+                continue
+            time = record.log_time
+            latest = time if latest is None else max(latest, time)
+            floor = latest - self.lateness
+            target = by_id.get(record.channel_id)
+            if (
+                target is not None
+                and (start is None or time >= start)
+                and (stop is None or time < stop)
+            ):
+                heapq.heappush(heap, (time, order, target, record.data))
+            while heap and heap[0][0] < floor:
+                ready = heapq.heappop(heap)
+                yield ready[0], ready[2], ready[3]
+            if stop is not None and floor >= stop:
+                break  # nothing before stop can follow
+        while heap:
+            ready = heapq.heappop(heap)
+            yield ready[0], ready[2], ready[3]
 
     def close(self) -> None:
         """Nothing stays open between reads."""
