@@ -159,6 +159,94 @@ def _linear(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarr
 _CHUNK = 1 << 13  # positions per block: keeps the temporaries in cache and reuses them
 
 
+class _Scratch:
+    """The temporaries of one block of positions in :func:`_linear_blocked`, reused per block.
+
+    ``weight`` holds the +x/+y neighbours' weights (rx, ry), ``flip`` the origin's (fx, fy),
+    ``corner`` the origin's unwrapped index per axis and ``offsets`` the flat offsets of the
+    origin's row, its +x row, its column and its +y column.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.weight = [np.empty(size), np.empty(size)]
+        self.flip = [np.empty(size), np.empty(size)]
+        self.corner = [np.empty(size, dtype=np.intp), np.empty(size, dtype=np.intp)]
+        self.offsets = [np.empty(size, dtype=np.intp) for _ in range(4)]
+        self.flat_index = np.empty(size, dtype=np.intp)
+        self.value = np.empty(size, dtype=np.float32)
+        self.acc, self.lower, self.scratch = np.empty(size), np.empty(size), np.empty(size)
+        self.edge, self.below = np.empty(size, dtype=bool), np.empty(size, dtype=bool)
+
+    def head(self, k: int) -> _Scratch:
+        """Views of the first ``k`` entries (for the last, shorter block)."""
+        out = object.__new__(_Scratch)
+        for name, value in vars(self).items():
+            setattr(out, name, [a[:k] for a in value] if isinstance(value, list) else value[:k])
+        return out
+
+
+def _block_corners(g: _Grid, block: np.ndarray, w: _Scratch) -> bool:
+    """Origins and weights of a block; False (and nothing usable) unless strictly inside the map.
+
+    The origin is ceil(t) of the continuous unwrapped index t = (first − p)/r. ``w.edge`` marks
+    positions whose 2×2 block leaves the map (origin 0 or n).
+    """
+    for axis, (first, n) in enumerate(((g.first_x, g.n0), (g.first_y, g.n1))):
+        t, origin = w.weight[axis], w.flip[axis]
+        np.subtract(first, block[:, axis], out=t)
+        t /= g.r
+        # continuous unwrapped index: strictly inside the map ⇔ −0.5 < t < n − 0.5
+        if not (t.min() > -0.5 + 1e-6 and t.max() < n - 0.5 - 1e-6):  # False for NaN
+            return False
+        np.ceil(t, out=origin)
+        np.copyto(w.corner[axis], origin, casting="unsafe")
+        np.subtract(origin, t, out=t)  # weight of the +x (+y) neighbour: (p − origin)/r
+        # The block leaves the map where the origin is 0 or n: (origin − 1) as unsigned ≥ n − 1.
+        np.subtract(w.corner[axis], 1, out=w.flat_index)
+        np.greater_equal(w.flat_index.view(np.uintp), n - 1, out=w.below if axis else w.edge)
+        if axis:
+            w.edge |= w.below
+    return True
+
+
+def _corner_offsets(g: _Grid, row: np.ndarray, col: np.ndarray, w: _Scratch) -> None:
+    """Flat offsets of the origins' rows/columns and of their +x/+y neighbours into ``w``."""
+    n0, n1 = g.n0, g.n1
+    offsets = w.offsets
+    if g.s0 == 0 and g.s1 == 0:
+        np.multiply(w.corner[0], n1, out=offsets[0])
+        np.subtract(offsets[0], n1, out=offsets[1])
+        np.copyto(offsets[2], w.corner[1])
+        np.subtract(w.corner[1], 1, out=offsets[3])
+        return
+    # Buffer row/column of the origin from the table; its +x/+y neighbour is the one before it
+    # in the buffer, except across the seam (origin in buffer row/column 0).
+    for origin, table, step, wrap in ((0, row, n1, n0 * n1), (2, col, 1, n1)):
+        np.take(table, w.corner[origin // 2], out=offsets[origin])
+        np.subtract(offsets[origin], step, out=offsets[origin + 1])
+        np.equal(offsets[origin], 0, out=w.below)
+        if w.below.any():
+            offsets[origin + 1][w.below] += wrap
+
+
+def _bilinear_sum(flat: np.ndarray, w: _Scratch) -> np.ndarray:
+    """(f00·fx + f10·rx)·fy + (f01·fx + f11·rx)·ry of the block, in ``w.acc``."""
+    (rx, ry), (fx, fy), (r0, r1, c0, c1) = w.weight, w.flip, w.offsets
+    np.subtract(1.0, rx, out=fx)
+    np.subtract(1.0, ry, out=fy)
+    for col, total, weight in ((c0, w.acc, fy), (c1, w.lower, ry)):
+        np.add(r0, col, out=w.flat_index)
+        np.take(flat, w.flat_index, out=w.value)
+        np.multiply(w.value, fx, out=total)
+        np.add(r1, col, out=w.flat_index)
+        np.take(flat, w.flat_index, out=w.value)
+        np.multiply(w.value, rx, out=w.scratch)
+        np.add(total, w.scratch, out=total)
+        np.multiply(total, weight, out=total)
+    w.acc += w.lower
+    return w.acc
+
+
 def _linear_blocked(g: _Grid, pts: np.ndarray, out: np.ndarray) -> None:
     """Bilinear into ``out`` (NaN outside the map).
 
@@ -171,117 +259,38 @@ def _linear_blocked(g: _Grid, pts: np.ndarray, out: np.ndarray) -> None:
     redone by the exact general path. The sum is ordered differently from grid_map's: results
     can differ from the scalar form by one float32 ulp.
     """
-    r = g.r
-    bounds = ((g.first_x, g.n0), (g.first_y, g.n1))
     row, _, col, _ = g.tables()
     flat = g.flat
     n0, n1 = g.n0, g.n1
-    plain = g.s0 == 0 and g.s1 == 0
     has_nan = bool(np.isnan(flat).any())
     size = min(_CHUNK, len(pts))
-    weight = [np.empty(size), np.empty(size)]
-    flip = [np.empty(size), np.empty(size)]
-    corner = [np.empty(size, dtype=np.intp), np.empty(size, dtype=np.intp)]
-    offsets = [np.empty(size, dtype=np.intp) for _ in range(4)]
-    flat_index = np.empty(size, dtype=np.intp)
-    value = np.empty(size, dtype=np.float32)
-    acc, lower, scratch = np.empty(size), np.empty(size), np.empty(size)
-    edge, below = np.empty(size, dtype=bool), np.empty(size, dtype=bool)
+    scratch = _Scratch(size)
     redo = []
     general = []  # blocks with positions outside or on an edge: the general path
     for start in range(0, len(pts), size):
         block = pts[start : start + size]
         k = len(block)
-        if k != size:
-            weight, flip, corner = (
-                [a[:k] for a in weight],
-                [a[:k] for a in flip],
-                [a[:k] for a in corner],
-            )
-            offsets = [a[:k] for a in offsets]
-            flat_index, value, acc, lower, scratch = (
-                flat_index[:k],
-                value[:k],
-                acc[:k],
-                lower[:k],
-                scratch[:k],
-            )
-            edge, below = edge[:k], below[:k]
-        strictly_inside = True
-        for axis, (first, n) in enumerate(bounds):
-            t, origin = weight[axis], flip[axis]
-            np.subtract(first, block[:, axis], out=t)
-            t /= r
-            # continuous unwrapped index: strictly inside the map ⇔ −0.5 < t < n − 0.5
-            if not (t.min() > -0.5 + 1e-6 and t.max() < n - 0.5 - 1e-6):  # False for NaN
-                strictly_inside = False
-                break
-            np.ceil(t, out=origin)
-            np.copyto(corner[axis], origin, casting="unsafe")
-            np.subtract(origin, t, out=t)  # weight of the +x (+y) neighbour: (p − origin)/r
-            # The block leaves the map where the origin is 0 or n: (origin − 1) as unsigned ≥ n − 1.
-            np.subtract(corner[axis], 1, out=flat_index)
-            np.greater_equal(flat_index.view(np.uintp), n - 1, out=below if axis else edge)
-            if axis:
-                edge |= below
-        if not strictly_inside:
+        w = scratch if k == size else scratch.head(k)
+        if not _block_corners(g, block, w):
             general.append((start, k))
             continue
-        if plain:
-            np.multiply(corner[0], n1, out=offsets[0])
-            np.subtract(offsets[0], n1, out=offsets[1])
-            np.copyto(offsets[2], corner[1])
-            np.subtract(corner[1], 1, out=offsets[3])
-        else:
-            # Buffer row/column of the origin from the table; its +x/+y neighbour is the one
-            # before it in the buffer, except across the seam (origin in buffer row/column 0).
-            np.take(row, corner[0], out=offsets[0])
-            np.subtract(offsets[0], n1, out=offsets[1])
-            np.equal(offsets[0], 0, out=below)
-            if below.any():
-                offsets[1][below] += n0 * n1
-            np.take(col, corner[1], out=offsets[2])
-            np.subtract(offsets[2], 1, out=offsets[3])
-            np.equal(offsets[2], 0, out=below)
-            if below.any():
-                offsets[3][below] += n1
+        _corner_offsets(g, row, col, w)
+        edge, below = w.edge, w.below
         if has_nan:
             # Within rounding of a cell centre grid_map may pick the other block; with NaN in
             # the layer that can matter (NaN · 0), so redo those positions exactly.
             for axis in (0, 1):
-                np.subtract(weight[axis], 0.5, out=scratch)
-                np.abs(scratch, out=scratch)
-                np.greater(scratch, 0.5 - 1e-9, out=below)
+                np.subtract(w.weight[axis], 0.5, out=w.scratch)
+                np.abs(w.scratch, out=w.scratch)
+                np.greater(w.scratch, 0.5 - 1e-9, out=below)
                 edge |= below
         if edge.any():  # keep the gathers in range; these positions are redone below
-            np.clip(offsets[0], 0, n0 * n1 - n1, out=offsets[0])
-            np.clip(offsets[1], 0, n0 * n1 - n1, out=offsets[1])
-            np.clip(offsets[2], 0, n1 - 1, out=offsets[2])
-            np.clip(offsets[3], 0, n1 - 1, out=offsets[3])
+            for offset in w.offsets[:2]:  # rows
+                np.clip(offset, 0, n0 * n1 - n1, out=offset)
+            for offset in w.offsets[2:]:  # columns
+                np.clip(offset, 0, n1 - 1, out=offset)
             redo.append(start + np.flatnonzero(edge))
-        rx, ry = weight
-        fx, fy = flip
-        np.subtract(1.0, rx, out=fx)
-        np.subtract(1.0, ry, out=fy)
-        # (f00·fx + f10·rx)·fy + (f01·fx + f11·rx)·ry
-        np.add(offsets[0], offsets[2], out=flat_index)
-        np.take(flat, flat_index, out=value)
-        np.multiply(value, fx, out=acc)
-        np.add(offsets[1], offsets[2], out=flat_index)
-        np.take(flat, flat_index, out=value)
-        np.multiply(value, rx, out=scratch)
-        acc += scratch
-        acc *= fy
-        np.add(offsets[0], offsets[3], out=flat_index)
-        np.take(flat, flat_index, out=value)
-        np.multiply(value, fx, out=lower)
-        np.add(offsets[1], offsets[3], out=flat_index)
-        np.take(flat, flat_index, out=value)
-        np.multiply(value, rx, out=scratch)
-        lower += scratch
-        lower *= ry
-        acc += lower
-        out[start : start + k] = acc
+        out[start : start + k] = _bilinear_sum(flat, w)
     if redo:
         where = np.unique(np.concatenate(redo))
         sel = pts[where]
