@@ -19,7 +19,6 @@ nothing useful can be made (no clouds at all, no pose source, no frame could be 
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import dataclasses
 import logging
@@ -34,6 +33,8 @@ from typing import Any
 import numpy as np
 
 from gridmap.errors import ConfigError, GridMapError, LogReadError
+from gridmap.io.poses import PoseTrack
+from gridmap.io.transforms import TransformBuffer, TransformLookupError
 from gridmap.io.typestore import time_to_ns
 
 logger = logging.getLogger(__name__)
@@ -221,169 +222,45 @@ class Progress:
 # -- poses and transforms --------------------------------------------------------------------
 
 
-class PoseTrack:
-    """Time-stamped poses (4×4, optional 6×6 covariance) interpolated by lerp/slerp.
+#: ``TransformLookupError.reason`` → the replay's skip reason (see :data:`SKIP_REASONS`).
+_LOOKUP_REASONS = {
+    "no_data": "no_pose_yet",
+    "before": "no_pose_yet",
+    "dropped": "out_of_tolerance",
+    "after": "no_pose",
+    "gap": "out_of_tolerance",
+}
 
-    Samples older than ``keep_ns`` behind the newest are pruned, so memory stays bounded.
+
+def pose_at(track: PoseTrack, stamp: int) -> tuple[np.ndarray, np.ndarray | None] | str:
+    """The pose (4×4) and covariance (6×6 or None) at ``stamp``, or a skip reason.
+
+    Inside the samples: interpolated. Outside, the nearest sample is used when it lies within
+    the track's tolerance. Inside a dropout longer than the track's ``max_gap`` only stamps
+    within the tolerance of either end are served.
     """
-
-    def __init__(self, keep_ns: int = 30 * _NS) -> None:
-        self.keep_ns = keep_ns
-        self._stamps: list[int] = []
-        self._poses: list[np.ndarray] = []
-        self._covs: list[np.ndarray | None] = []
-        self.first_stamp: int | None = None
-
-    def __len__(self) -> int:
-        return len(self._stamps)
-
-    @property
-    def last_stamp(self) -> int | None:
-        """Stamp of the newest sample."""
-        return self._stamps[-1] if self._stamps else None
-
-    def add(self, stamp: int, pose: np.ndarray, covariance: np.ndarray | None = None) -> None:
-        """Add a sample (samples older than the newest are inserted in order)."""
-        stamp = int(stamp)
-        if self.first_stamp is None or stamp < self.first_stamp:
-            self.first_stamp = stamp
-        k = bisect.bisect_left(self._stamps, stamp)
-        if k < len(self._stamps) and self._stamps[k] == stamp:
-            self._poses[k], self._covs[k] = pose, covariance
-        else:
-            self._stamps.insert(k, stamp)
-            self._poses.insert(k, pose)
-            self._covs.insert(k, covariance)
-        # Prune in batches (amortized O(1)); keep two samples so the newest can be bracketed.
-        old = bisect.bisect_left(self._stamps, self._stamps[-1] - self.keep_ns) - 1
-        if old > 0 and old >= len(self._stamps) // 2:
-            old = min(old, len(self._stamps) - 2)
-            del self._stamps[:old], self._poses[:old], self._covs[:old]
-
-    def lookup(self, stamp: int, tolerance_ns: int) -> tuple[np.ndarray, np.ndarray | None] | str:
-        """The pose at ``stamp``, or a skip reason (see :data:`SKIP_REASONS`).
-
-        Inside the samples: interpolated. Outside, the nearest sample is used when it lies
-        within ``tolerance_ns``. Across a gap longer than max(1 s, 2·tolerance) only stamps
-        within the tolerance of either end are served.
-        """
-        from gridmap.io.transforms import matrix_to_quaternion, quaternion_to_matrix, slerp
-
-        stamps = self._stamps
-        if not stamps:
-            return "no_pose_yet"
-        if stamp <= stamps[0]:
-            if stamps[0] - stamp <= tolerance_ns:
-                return self._poses[0], self._covs[0]
-            return "no_pose_yet" if self.first_stamp == stamps[0] else "out_of_tolerance"
-        if stamp >= stamps[-1]:
-            if stamp - stamps[-1] <= tolerance_ns:
-                return self._poses[-1], self._covs[-1]
-            return "no_pose"
-        k = bisect.bisect_left(stamps, stamp)
-        t0, t1 = stamps[k - 1], stamps[k]
-        if stamp == t1:
-            return self._poses[k], self._covs[k]
-        # A dropout in the pose stream: interpolate across at most a second (or twice the
-        # tolerance); farther into a longer gap the pose is unknown.
-        if t1 - t0 > max(_NS, 2 * tolerance_ns) and min(stamp - t0, t1 - stamp) > tolerance_ns:
-            return "out_of_tolerance"
-        w = (stamp - t0) / (t1 - t0)
-        p0, p1 = self._poses[k - 1], self._poses[k]
-        pose = np.eye(4)
-        pose[:3, 3] = (1 - w) * p0[:3, 3] + w * p1[:3, 3]
-        q = slerp(matrix_to_quaternion(p0[:3, :3]), matrix_to_quaternion(p1[:3, :3]), w)
-        pose[:3, :3] = quaternion_to_matrix(q)
-        c0, c1 = self._covs[k - 1], self._covs[k]
-        cov = None if c0 is None or c1 is None else (1 - w) * c0 + w * c1
-        return pose, cov
+    try:
+        matrix = track.at(stamp)
+    except TransformLookupError as error:
+        return _LOOKUP_REASONS.get(error.reason, "no_pose")
+    return matrix, track.covariance_at(stamp)
 
 
-class FrameTree:
-    """A TF tree from /tf_static (fixed) and /tf (time-varying) edges, child → parent."""
+def transform_at(frames: TransformBuffer, target: str, source: str, stamp: int) -> np.ndarray | str:
+    """``T_target_source`` at ``stamp``, or a skip reason (``no_sensor_tf`` when the frames
+    are unknown or not connected)."""
+    try:
+        return frames.lookup(_strip(target), _strip(source), stamp)
+    except TransformLookupError as error:
+        return _LOOKUP_REASONS.get(error.reason, "no_sensor_tf")
 
-    def __init__(self, keep_ns: int = 30 * _NS) -> None:
-        self.keep_ns = keep_ns
-        self.static: dict[str, tuple[str, np.ndarray]] = {}
-        self.dynamic: dict[str, tuple[str, PoseTrack]] = {}
 
-    def add_message(self, msg: Any, static: bool, stamp: int | None = None) -> None:
-        """Add every transform of a tf2_msgs/TFMessage (``stamp`` overrides header stamps)."""
-        from gridmap.io.transforms import transform_msg_to_matrix
-
-        for tf in msg.transforms:
-            parent = _strip(tf.header.frame_id)
-            child = _strip(tf.child_frame_id)
-            if not parent or not child or parent == child:
-                continue
-            try:
-                matrix = transform_msg_to_matrix(tf.transform)
-            except ValueError:  # zero quaternion
-                continue
-            if static:
-                self.static[child] = (parent, matrix)
-            else:
-                if stamp is None:
-                    stamp = time_to_ns(tf.header.stamp)
-                entry = self.dynamic.get(child)
-                if entry is None or entry[0] != parent:
-                    entry = (parent, PoseTrack(self.keep_ns))
-                    self.dynamic[child] = entry
-                entry[1].add(stamp, matrix)
-
-    def parent(self, frame: str) -> tuple[str, bool] | None:
-        """(parent, is_static) of ``frame``, or None at a root."""
-        if frame in self.static:
-            return self.static[frame][0], True
-        if frame in self.dynamic:
-            return self.dynamic[frame][0], False
-        return None
-
-    def chain(self, frame: str) -> list[str]:
-        """``frame`` and its ancestors up to the root."""
-        out = [frame]
-        while (up := self.parent(out[-1])) is not None and up[0] not in out:
-            out.append(up[0])
-        return out
-
-    def static_root(self, frame: str) -> str:
-        """The top of the static-only chain above ``frame``."""
-        while frame in self.static:
-            frame = self.static[frame][0]
-        return frame
-
-    def lookup(self, target: str, source: str, stamp: int, tolerance_ns: int) -> np.ndarray | str:
-        """``source`` → ``target`` at ``stamp`` (pose of source in target), or a skip reason."""
-        if target == source:
-            return np.eye(4)
-        up_source = self.chain(source)
-        up_target = self.chain(target)
-        common = next((f for f in up_source if f in up_target), None)
-        if common is None:
-            return "no_sensor_tf"
-        source_to_common = self._to_ancestor(up_source, common, stamp, tolerance_ns)
-        if isinstance(source_to_common, str):
-            return source_to_common
-        target_to_common = self._to_ancestor(up_target, common, stamp, tolerance_ns)
-        if isinstance(target_to_common, str):
-            return target_to_common
-        return np.linalg.inv(target_to_common) @ source_to_common
-
-    def _to_ancestor(
-        self, chain: list[str], ancestor: str, stamp: int, tolerance_ns: int
-    ) -> np.ndarray | str:
-        out = np.eye(4)
-        for frame in chain:
-            if frame == ancestor:
-                return out
-            if frame in self.static:
-                out = self.static[frame][1] @ out
-            else:
-                found = self.dynamic[frame][1].lookup(stamp, tolerance_ns)
-                if isinstance(found, str):
-                    return found
-                out = found[0] @ out
-        return out
+def static_root(frames: TransformBuffer, frame: str) -> str:
+    """The top of the static-only chain above ``frame``."""
+    chain = [_strip(frame)]
+    while frames.is_static(chain[-1]) and (parent := frames.parent(chain[-1])) not in chain:
+        chain.append(str(parent))
+    return chain[-1]
 
 
 def _entity_name(frame: str) -> str:
@@ -416,8 +293,10 @@ class Replay:
         self.summary = ReplaySummary()
         self.tolerance_ns = int(options.pose_tolerance * _NS)
         keep = int(options.pose_history * _NS)
-        self.frames = FrameTree(keep)
-        self.poses = PoseTrack(keep)
+        # Interpolate across pose dropouts of up to a second (or twice the tolerance).
+        max_gap = max(_NS, 2 * self.tolerance_ns)
+        self.frames = TransformBuffer(self.tolerance_ns, max_history=keep, max_gap=max_gap)
+        self.poses = PoseTrack(self.tolerance_ns, max_history=keep, max_gap=max_gap)
         self.pending: deque[_Pending] = deque()
         self.frames_done = 0
         self.mapper: Any = None
@@ -537,7 +416,7 @@ class Replay:
             if topic == "/tf_static" or reader.topics[topic].latched:
                 try:
                     for message in reader.messages(topic):
-                        self.frames.add_message(message.msg, static=True)
+                        self.frames.add_tf_message(message.msg, static=True, strict=False)
                 except LogReadError as error:
                     self._warn(f"{error}; using the {topic} transforms read before it")
 
@@ -548,14 +427,13 @@ class Replay:
         try:
             with contextlib.closing(reader.messages("/tf")) as stream:
                 for count, message in enumerate(stream):
-                    self.frames.add_message(message.msg, static=False)
+                    self.frames.add_tf_message(message.msg, strict=False)
                     if count >= limit:
                         break
         except LogReadError as error:
             self._warn(f"{error}; the /tf frames seen before it are used")
         # Only the frame structure was wanted: the stream re-reads these samples in order.
-        for child, (parent, _) in list(self.frames.dynamic.items()):
-            self.frames.dynamic[child] = (parent, PoseTrack(self.frames.keep_ns))
+        self.frames.forget_samples()
 
     def _first_cloud(self, reader: Any, topics: list[str]) -> Any:
         with contextlib.closing(reader.messages(topics)) as stream:
@@ -571,7 +449,7 @@ class Replay:
         frames = self.frames
         sensor = self.sensor_frame
         if opts.static:
-            self.base_frame = _strip(opts.base_frame or frames.static_root(sensor))
+            self.base_frame = _strip(opts.base_frame or static_root(frames, sensor))
             self.map_frame = _strip(opts.map_frame or self.base_frame)
             self._pick(
                 f"--static: the sensor stood still; map in frame {self.map_frame or '(none)'}"
@@ -595,18 +473,19 @@ class Replay:
                 )
             base = opts.base_frame or child
             if not base:
-                below = [c for c, (p, _) in frames.dynamic.items() if p == frame]
+                below = [c for c, p in frames.dynamic_links().items() if p == frame]
                 in_sensor_chain = [c for c in below if c in frames.chain(sensor)]
                 base = (in_sensor_chain or below or [""])[0]
             if not base:
-                base = frames.static_root(sensor)
+                base = static_root(frames, sensor)
                 self._warn(
                     f"{pose_topic} names no child frame and no /tf transform hangs below "
                     f"{frame}; taking {base} as the robot base (use --base-frame to say otherwise)"
                 )
             self.base_frame = _strip(base)
         else:
-            if not frames.dynamic:
+            dynamic = frames.dynamic_links()
+            if not dynamic:
                 raise ConfigError(
                     f"{reader.name}: no pose source (no pose topic, no /tf); replay with "
                     "--static if the sensor stood still, or name one with --pose-topic"
@@ -614,7 +493,7 @@ class Replay:
             chain = frames.chain(sensor)
             base = opts.base_frame
             if base is None:
-                base = next((f for f in chain if f in frames.dynamic), None)
+                base = next((f for f in chain if f in dynamic), None)
             if base is None:
                 raise ConfigError(
                     f"{reader.name}: no transform on /tf connects the sensor frame {sensor} to a "
@@ -779,15 +658,16 @@ class Replay:
         cov = pose.covariance
         if cov is not None and not np.all(np.isfinite(cov)):
             cov = None
-        self.poses.add(pose.stamp if stamp is None else stamp, pose.matrix, cov)
+        stamp = pose.stamp if stamp is None else stamp
+        self.poses.add(dataclasses.replace(pose, stamp=stamp, covariance=cov))
 
     def _latest_pose_stamp(self) -> int | None:
         if self.options.static:
             return None
         if self.pose_topic is not None:
             return self.poses.last_stamp
-        track = self.frames.dynamic.get(self.base_frame)
-        return track[1].last_stamp if track else None
+        span = self.frames.time_range(self.base_frame)
+        return span[1] if span else None
 
     def _drain(self, log_time: int | None) -> None:
         """Process waiting clouds whose pose has arrived or can no longer arrive."""
@@ -844,8 +724,8 @@ class Replay:
         if self.options.static:
             return np.eye(4), None
         if self.pose_topic is not None:
-            return self.poses.lookup(stamp, self.tolerance_ns)
-        found = self.frames.lookup(self.map_frame, self.base_frame, stamp, self.tolerance_ns)
+            return pose_at(self.poses, stamp)
+        found = transform_at(self.frames, self.map_frame, self.base_frame, stamp)
         if isinstance(found, str):
             return "no_pose" if found == "no_sensor_tf" else found
         return found, None
@@ -863,9 +743,7 @@ class Replay:
                 return
             base_to_map, covariance = robot
             frame = _strip(item.msg.header.frame_id) or self.sensor_frame
-            sensor_to_base = self.frames.lookup(
-                self.base_frame, frame, item.stamp, self.tolerance_ns
-            )
+            sensor_to_base = transform_at(self.frames, self.base_frame, frame, item.stamp)
             if isinstance(sensor_to_base, str):
                 summary.skipped["no_sensor_tf"] += 1
                 return
@@ -973,10 +851,11 @@ class Replay:
         path = None
         if self.base_frame in chain:
             links = chain[: chain.index(self.base_frame)]
-            if all(f in self.frames.static for f in links):
+            if all(self.frames.is_static(f) for f in links):
                 path = "world/robot"
                 for child in reversed(links):
-                    parent, matrix = self.frames.static[child]
+                    parent = str(self.frames.parent(child))
+                    matrix = self.frames.lookup(parent, child)
                     path = f"{path}/{_entity_name(child)}"
                     log_transform(
                         self.rec, path, matrix, parent_frame=parent, child_frame=child, static=True
@@ -1088,7 +967,7 @@ class Replay:
             first_record = self._first_cloud(reader, clouds)
             first = first_record.msg
             self.sensor_frame = _strip(first.header.frame_id)
-            if not opts.static and self.pose_topic is None and not self.frames.dynamic:
+            if not opts.static and self.pose_topic is None and not self.frames.dynamic_links():
                 raise ConfigError(
                     f"{reader.name}: no pose source: no pose topic "
                     f"({', '.join(t.split('/')[-1] for t in POSE_TYPES)}) and no /tf; replay "
@@ -1138,7 +1017,7 @@ class Replay:
                         elif message.topic == self.pose_topic:
                             self._on_pose(message.msg, stamp)
                         elif message.topic == "/tf":
-                            self.frames.add_message(message.msg, static=False, stamp=stamp)
+                            self.frames.add_tf_message(message.msg, stamp=stamp, strict=False)
                         self._drain(message.log_time)
                 except LogReadError as error:
                     summary.stream_error = str(error)

@@ -243,3 +243,80 @@ def test_series_out_of_order_inserts_match_sorted_reference() -> None:
     np.testing.assert_allclose(result[:, 0, 3], expected_x)
     np.testing.assert_allclose(result[0, :3, :3], np.eye(3), atol=1e-12)
     np.testing.assert_allclose(result[-1, :3, :3], rz(1.99), atol=1e-12)
+
+
+def _reference_at(stamps: list[int], matrices: list[np.ndarray], stamp: int) -> np.ndarray:
+    """Brute force: scan for the bracketing samples, lerp the translation, slerp the rotation."""
+    upper = next(k for k, t in enumerate(stamps) if t >= stamp)
+    if stamps[upper] == stamp or upper == 0:
+        return matrices[upper]
+    t0, t1 = stamps[upper - 1], stamps[upper]
+    w = (stamp - t0) / (t1 - t0)
+    m0, m1 = matrices[upper - 1], matrices[upper]
+    q = slerp(matrix_to_quaternion(m0), matrix_to_quaternion(m1), w)
+    return transform_matrix((1 - w) * m0[:3, 3] + w * m1[:3, 3], q)
+
+
+def test_streaming_many_appends_with_bounded_history_match_a_reference() -> None:
+    from gridmap.io.poses import Pose
+
+    rng = np.random.default_rng(11)
+    step = S // 100  # 100 Hz for 30 s
+    full = TransformBuffer(tolerance=0)
+    bounded = TransformBuffer(tolerance=0, max_history=S)
+    track = PoseTrack(tolerance=0, max_history=S)
+    stamps: list[int] = []
+    matrices: list[np.ndarray] = []
+    covariances: list[np.ndarray] = []
+    yaw = 0.0
+    for k in range(3000):
+        yaw += rng.normal(0, 0.05)
+        matrix = transform_matrix(
+            rng.normal(size=3) + np.array([k * 0.01, 0, 0]), yaw_quaternion(yaw)
+        )
+        covariance = np.diag(rng.uniform(0.1, 1.0, 6))
+        stamp = k * step
+        stamps.append(stamp)
+        matrices.append(matrix)
+        covariances.append(covariance)
+        for buffer in (full, bounded):
+            buffer.set_transform("odom", "base", stamp, matrix)
+        track.add(Pose(stamp, matrix, covariance, "odom", "base"))
+        if k >= 2 and k % 7 == 0:  # streaming use: look up between the latest samples
+            query = stamp - int(rng.uniform(0, 2 * step))
+            expected = _reference_at(stamps, matrices, query)
+            np.testing.assert_allclose(bounded.lookup("odom", "base", query), expected, atol=1e-9)
+            np.testing.assert_allclose(track.at(query), expected, atol=1e-9)
+    # The bounded history holds one second (+ the sample before it), the full one everything.
+    assert bounded.time_range("base") == (stamps[-1] - S - step, stamps[-1])
+    assert len(track) == 102 and full.time_range("base") == (0, stamps[-1])
+    queries = np.sort(rng.integers(stamps[-1] - S, stamps[-1], 50))
+    expected = np.stack([_reference_at(stamps, matrices, int(q)) for q in queries])
+    np.testing.assert_allclose(full.lookup_many("odom", "base", queries), expected, atol=1e-9)
+    np.testing.assert_allclose(bounded.lookup_many("odom", "base", queries), expected, atol=1e-9)
+    np.testing.assert_allclose(track.at_many(queries), expected, atol=1e-9)
+    # Covariances: linear between the neighbours.
+    query = stamps[-1] - S // 2 + step // 4
+    k = query // step
+    expected_cov = 0.75 * covariances[k] + 0.25 * covariances[k + 1]
+    np.testing.assert_allclose(track.covariance_at(query), expected_cov, atol=1e-12)
+    # Older than the kept window: refused and said so; the full buffer still has it.
+    with pytest.raises(TransformLookupError, match="dropped") as error:
+        bounded.lookup("odom", "base", S)
+    assert error.value.reason == "dropped"
+    np.testing.assert_allclose(full.lookup("odom", "base", S), matrices[100], atol=1e-9)
+    with pytest.raises(TransformLookupError) as error:
+        full.lookup("odom", "base", -1)
+    assert error.value.reason == "before"
+
+
+def test_max_gap_refuses_the_middle_of_a_dropout() -> None:
+    buffer = TransformBuffer(tolerance=S // 10, max_gap=S)
+    buffer.set_transform("odom", "base", 0, transform_matrix([0, 0, 0], yaw_quaternion(0.0)))
+    buffer.set_transform("odom", "base", 10 * S, transform_matrix([10, 0, 0], yaw_quaternion(0)))
+    with pytest.raises(TransformLookupError, match="inside a gap") as error:
+        buffer.lookup("odom", "base", 5 * S)
+    assert error.value.reason == "gap"
+    # within the tolerance of either end of the gap: interpolated as usual
+    np.testing.assert_allclose(buffer.lookup("odom", "base", S // 20)[:3, 3], [0.05, 0, 0])
+    np.testing.assert_allclose(buffer.lookup("odom", "base", 10 * S - S // 20)[:3, 3], [9.95, 0, 0])

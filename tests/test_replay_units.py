@@ -1,4 +1,5 @@
-"""The replay's streaming pose history and TF tree against hand-computed transforms."""
+"""The replay's streaming pose history and TF tree (gridmap.io's PoseTrack and TransformBuffer
+with a bounded history, and the replay's skip reasons) against hand-computed transforms."""
 
 from __future__ import annotations
 
@@ -8,10 +9,25 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from gridmap.replay import FrameTree, PoseTrack, _map_size_for, _nice_up
+from gridmap.io.poses import Pose, PoseTrack
+from gridmap.io.transforms import TransformBuffer
+from gridmap.replay import _map_size_for, _nice_up, pose_at, static_root, transform_at
 from gridmap_cli.replay import ConsoleProgress
 
 S = 1_000_000_000
+
+
+def replay_track(tolerance_ns: int = S // 10, keep_ns: int = 30 * S) -> PoseTrack:
+    """A pose track set up as ``Replay`` sets up its own."""
+    return PoseTrack(tolerance_ns, max_history=keep_ns, max_gap=max(S, 2 * tolerance_ns))
+
+
+def replay_tree() -> TransformBuffer:
+    return TransformBuffer(S // 10, max_history=30 * S, max_gap=S)
+
+
+def add(track: PoseTrack, stamp: int, matrix: np.ndarray, cov: np.ndarray | None = None) -> None:
+    track.add(Pose(stamp, matrix, cov, "odom", "base"))
 
 
 def pose(x: float, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
@@ -39,62 +55,64 @@ def tf_message(parent: str, child: str, stamp: int, x: float, yaw: float = 0.0):
 
 
 def test_interpolates_position_linearly_and_yaw_by_slerp():
-    track = PoseTrack()
-    track.add(10 * S, pose(0.0, yaw=0.0), np.eye(6) * 1.0)
-    track.add(10 * S + S // 2, pose(2.0, yaw=np.pi / 2), np.eye(6) * 3.0)
-    found, cov = track.lookup(10 * S + S // 4, tolerance_ns=S // 10)
+    track = replay_track()
+    add(track, 10 * S, pose(0.0, yaw=0.0), np.eye(6) * 1.0)
+    add(track, 10 * S + S // 2, pose(2.0, yaw=np.pi / 2), np.eye(6) * 3.0)
+    found, cov = pose_at(track, 10 * S + S // 4)
     np.testing.assert_allclose(found, pose(1.0, yaw=np.pi / 4), atol=1e-12)
     np.testing.assert_allclose(cov, np.eye(6) * 2.0)
 
 
 def test_tolerance_at_the_ends_and_the_reasons():
-    track = PoseTrack()
-    assert track.lookup(5 * S, S) == "no_pose_yet"
-    track.add(10 * S, pose(1.0))
-    track.add(11 * S, pose(2.0))
-    np.testing.assert_allclose(track.lookup(10 * S - S // 20, S // 10)[0], pose(1.0))
-    assert track.lookup(9 * S, S // 10) == "no_pose_yet"
-    np.testing.assert_allclose(track.lookup(11 * S + S // 20, S // 10)[0], pose(2.0))
-    assert track.lookup(12 * S, S // 10) == "no_pose"
+    track = replay_track()
+    assert pose_at(track, 5 * S) == "no_pose_yet"
+    add(track, 10 * S, pose(1.0))
+    add(track, 11 * S, pose(2.0))
+    np.testing.assert_allclose(pose_at(track, 10 * S - S // 20)[0], pose(1.0), atol=1e-15)
+    assert pose_at(track, 9 * S) == "no_pose_yet"
+    np.testing.assert_allclose(pose_at(track, 11 * S + S // 20)[0], pose(2.0), atol=1e-15)
+    assert pose_at(track, 12 * S) == "no_pose"
 
 
 def test_a_long_gap_between_poses_is_out_of_tolerance():
-    track = PoseTrack()
-    track.add(0, pose(0.0))
-    track.add(10 * S, pose(10.0))
-    assert track.lookup(5 * S, S // 10) == "out_of_tolerance"
+    track = replay_track()
+    add(track, 0, pose(0.0))
+    add(track, 10 * S, pose(10.0))
+    assert pose_at(track, 5 * S) == "out_of_tolerance"
     # Near one end of the gap the pose is still trusted (and interpolated).
-    np.testing.assert_allclose(track.lookup(S // 20, S // 10)[0][:3, 3], [0.05, 0, 0])
+    np.testing.assert_allclose(pose_at(track, S // 20)[0][:3, 3], [0.05, 0, 0])
     # A gap of up to a second is bridged anywhere.
-    track.add(11 * S, pose(11.0))
-    np.testing.assert_allclose(track.lookup(10 * S + S // 2, S // 10)[0][:3, 3], [10.5, 0, 0])
+    add(track, 11 * S, pose(11.0))
+    np.testing.assert_allclose(pose_at(track, 10 * S + S // 2)[0][:3, 3], [10.5, 0, 0])
 
 
 def test_history_is_pruned_so_memory_stays_bounded():
-    track = PoseTrack(keep_ns=2 * S)
+    track = replay_track(tolerance_ns=0, keep_ns=2 * S)
     for k in range(1000):
-        track.add(k * S // 10, pose(k * 0.01))
+        add(track, k * S // 10, pose(k * 0.01))
     assert len(track) <= 2 * (2 * 10) + 2  # pruned in batches: at most twice the window
+    # Before the kept window: out of tolerance (not "before the first pose").
+    assert pose_at(track, 90 * S) == "out_of_tolerance"
     # Out-of-order samples are inserted in order.
-    track.add(99 * S + S // 20, pose(9.905))
-    np.testing.assert_allclose(track.lookup(99 * S + S // 20, 0)[0][0, 3], 9.905)
+    add(track, 99 * S + S // 20, pose(9.905))
+    np.testing.assert_allclose(pose_at(track, 99 * S + S // 20)[0][0, 3], 9.905)
 
 
 def test_frame_tree_chains_static_and_dynamic_links():
-    tree = FrameTree()
-    tree.add_message(tf_message("base", "camera", 0, 0.5), static=True)
-    tree.add_message(tf_message("odom", "base", 1 * S, 1.0), static=False)
-    tree.add_message(tf_message("odom", "base", 1 * S + 400_000_000, 3.0, yaw=np.pi / 2), False)
+    tree = replay_tree()
+    tree.add_tf_message(tf_message("base", "camera", 0, 0.5), static=True, strict=False)
+    tree.add_tf_message(tf_message("odom", "base", 1 * S, 1.0), strict=False)
+    tree.add_tf_message(tf_message("odom", "base", 1 * S + 400_000_000, 3.0, yaw=np.pi / 2))
     assert tree.chain("camera") == ["camera", "base", "odom"]
-    assert tree.static_root("camera") == "base"
-    camera_in_odom = tree.lookup("odom", "camera", 1 * S + 200_000_000, S // 10)
+    assert static_root(tree, "camera") == "base"
+    camera_in_odom = transform_at(tree, "odom", "camera", 1 * S + 200_000_000)
     # base at x = 2 with yaw 45°, camera 0.5 m ahead of the base along its x axis.
     expected = pose(2.0, yaw=np.pi / 4) @ pose(0.5)
     np.testing.assert_allclose(camera_in_odom, expected, atol=1e-12)
-    odom_in_camera = tree.lookup("camera", "odom", 1 * S + 200_000_000, S // 10)
+    odom_in_camera = transform_at(tree, "camera", "odom", 1 * S + 200_000_000)
     np.testing.assert_allclose(odom_in_camera, np.linalg.inv(expected), atol=1e-12)
-    assert tree.lookup("odom", "camera", 10 * S, S // 10) == "no_pose"
-    assert tree.lookup("odom", "lidar", 2 * S, S // 10) == "no_sensor_tf"
+    assert transform_at(tree, "odom", "camera", 10 * S) == "no_pose"
+    assert transform_at(tree, "odom", "lidar", 2 * S) == "no_sensor_tf"
 
 
 def test_nice_sizes():

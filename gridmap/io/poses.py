@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike
 
 from gridmap.errors import MessageConversionError
 from gridmap.io.transforms import (
+    SortedSamples,
     TransformLookupError,
     TransformSeries,
     pose_msg_to_matrix,
@@ -74,16 +75,26 @@ class PoseTrack:
     """Poses over time, interpolated at any stamp (linear position, slerp orientation).
 
     ``at(stamp)`` accepts stamps up to ``tolerance`` ns outside the recorded span (clamped to
-    the end pose). Covariances are interpolated linearly between neighbours.
+    the end pose). Covariances are interpolated linearly between neighbours. Appending poses in
+    time order is amortized O(1). For streaming a long log, ``max_history`` [ns] keeps only the
+    poses of the last ``max_history`` ns (plus the one before), and ``max_gap`` [ns] refuses to
+    interpolate inside longer dropouts (further than ``tolerance`` from both ends), as
+    :class:`~gridmap.io.transforms.TransformBuffer` does.
     """
 
-    def __init__(self, tolerance: int = 100_000_000) -> None:
+    def __init__(
+        self,
+        tolerance: int = 100_000_000,
+        max_history: int | None = None,
+        max_gap: int | None = None,
+    ) -> None:
         self.tolerance = int(tolerance)
+        self.max_history = None if max_history is None else int(max_history)
+        self.max_gap = None if max_gap is None else int(max_gap)
         self.frame_id = ""
         self.child_frame_id = ""
-        self._series = TransformSeries()
-        self._covariances: dict[int, np.ndarray] = {}
-        self._covariance_keys: np.ndarray | None = None
+        self._series = TransformSeries(self.max_history)
+        self._covariances = SortedSamples((36,))
 
     @classmethod
     def from_poses(cls, poses: Iterable[Pose], tolerance: int = 100_000_000) -> PoseTrack:
@@ -99,8 +110,10 @@ class PoseTrack:
             self.frame_id, self.child_frame_id = pose.frame_id, pose.child_frame_id
         self._series.add(pose.stamp, pose.matrix)
         if pose.covariance is not None:
-            self._covariances[pose.stamp] = np.asarray(pose.covariance, dtype=np.float64)
-            self._covariance_keys = None
+            covariance = np.asarray(pose.covariance, dtype=np.float64).reshape(36)
+            self._covariances.add(int(pose.stamp), covariance)
+            if self.max_history is not None:
+                self._covariances.drop_older_than(self.max_history)
 
     def add_message(self, msg: Any) -> Pose:
         """Add the pose of a pose message; returns it."""
@@ -112,6 +125,11 @@ class PoseTrack:
         return len(self._series)
 
     @property
+    def last_stamp(self) -> int | None:
+        """Stamp [ns] of the newest pose, None when empty."""
+        return self._series.last if len(self) else None
+
+    @property
     def stamps(self) -> np.ndarray:
         """Stamps [ns] of the recorded poses, sorted."""
         return self._series.arrays()[0]
@@ -119,7 +137,7 @@ class PoseTrack:
     def span(self) -> tuple[int, int]:
         """(first, last) stamp [ns]."""
         if not len(self):
-            raise TransformLookupError("pose track is empty")
+            raise TransformLookupError("pose track is empty", reason="no_data")
         return self._series.first, self._series.last
 
     def at(self, stamp: int) -> np.ndarray:
@@ -129,23 +147,22 @@ class PoseTrack:
     def at_many(self, stamps: ArrayLike) -> np.ndarray:
         """Poses (N, 4, 4) at ``stamps`` [ns], vectorized."""
         name = f"pose {self.frame_id} -> {self.child_frame_id}".strip()
-        return self._series.at(stamps, self.tolerance, name)
+        return self._series.at(stamps, self.tolerance, name, self.max_gap)
 
     def covariance_at(self, stamp: int) -> np.ndarray | None:
         """6×6 covariance at ``stamp`` (linear between neighbours), None without covariances."""
-        if not self._covariances:
+        samples = self._covariances
+        if not len(samples):
             return None
-        if self._covariance_keys is None:
-            self._covariance_keys = np.array(sorted(self._covariances), dtype=np.int64)
-        keys = self._covariance_keys
+        keys, values = samples.stamps, samples.values(0)
         if stamp <= keys[0]:
-            return self._covariances[int(keys[0])].copy()
+            return values[0].reshape(6, 6).copy()
         if stamp >= keys[-1]:
-            return self._covariances[int(keys[-1])].copy()
+            return values[-1].reshape(6, 6).copy()
         upper = int(np.searchsorted(keys, stamp))
         t0, t1 = int(keys[upper - 1]), int(keys[upper])
         fraction = (stamp - t0) / (t1 - t0)
-        return (1 - fraction) * self._covariances[t0] + fraction * self._covariances[t1]
+        return ((1 - fraction) * values[upper - 1] + fraction * values[upper]).reshape(6, 6)
 
     def pose_at(self, stamp: int) -> Pose:
         """A :class:`Pose` at ``stamp`` (interpolated matrix and covariance)."""

@@ -25,7 +25,17 @@ TF_TOPICS = ("/tf", "/tf_static")
 
 
 class TransformLookupError(GridMapError, LookupError):
-    """A transform is not available (unknown frame, disconnected tree, time out of range)."""
+    """A transform is not available (unknown frame, disconnected tree, time out of range).
+
+    ``reason`` says which: ``"unknown_frame"``, ``"not_connected"``, ``"loop"``, ``"no_data"``
+    (a link without samples), ``"before"`` (before the first sample ever added), ``"dropped"``
+    (before the oldest kept sample of a bounded history), ``"after"`` (after the last sample),
+    ``"gap"`` (inside a gap longer than the buffer's ``max_gap``).
+    """
+
+    def __init__(self, message: str, reason: str = "") -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 # --- quaternion and matrix helpers ---------------------------------------------------------
@@ -128,92 +138,189 @@ def pose_msg_to_matrix(pose: Any) -> np.ndarray:
 
 
 # --- time series of one transform ----------------------------------------------------------
+class SortedSamples:
+    """Stamps [ns] kept sorted, each with rows of float values, in growable numpy arrays.
+
+    Appending at the end (the usual case when streaming a log) is amortized O(1); an older
+    stamp is inserted in order and an equal stamp replaces its sample. ``drop_front`` forgets
+    the oldest samples in O(1): the live part is moved to the front only when the arrays grow.
+    """
+
+    def __init__(self, widths: Sequence[int]) -> None:
+        self._start = 0
+        self._end = 0
+        self._stamps = np.empty(16, dtype=np.int64)
+        self._values = [np.empty((16, width)) for width in widths]
+
+    def __len__(self) -> int:
+        return self._end - self._start
+
+    @property
+    def stamps(self) -> np.ndarray:
+        """View of the stamps (M,), sorted."""
+        return self._stamps[self._start : self._end]
+
+    def values(self, which: int) -> np.ndarray:
+        """View of the ``which``-th value array (M, width)."""
+        return self._values[which][self._start : self._end]
+
+    def add(self, stamp: int, *rows: ArrayLike) -> None:
+        """Insert one sample (one row per value array)."""
+        start, end = self._start, self._end
+        if end > start and stamp <= self._stamps[end - 1]:
+            position = start + int(np.searchsorted(self._stamps[start:end], stamp))
+            if self._stamps[position] == stamp:
+                for array, row in zip(self._values, rows, strict=True):
+                    array[position] = row
+                return
+        else:
+            position = end
+        if end == self._stamps.shape[0]:
+            position -= start
+            self._regrow()
+            start, end = self._start, self._end
+            position += start
+        if position < end:  # shift the later samples up by one
+            for array in (self._stamps, *self._values):
+                array[position + 1 : end + 1] = array[position:end].copy()
+        self._stamps[position] = stamp
+        for array, row in zip(self._values, rows, strict=True):
+            array[position] = row
+        self._end = end + 1
+
+    def _regrow(self) -> None:
+        # Room for twice the live samples: the next move comes after as many appends again.
+        size = len(self)
+        capacity = max(16, 2 * (size + 1))
+        stamps = np.empty(capacity, dtype=np.int64)
+        stamps[:size] = self.stamps
+        values = []
+        for which, array in enumerate(self._values):
+            grown = np.empty((capacity, array.shape[1]))
+            grown[:size] = self.values(which)
+            values.append(grown)
+        self._stamps, self._values = stamps, values
+        self._start, self._end = 0, size
+
+    def drop_front(self, count: int) -> None:
+        """Forget the ``count`` oldest samples."""
+        self._start += max(0, min(count, len(self)))
+
+    def drop_older_than(self, window: int) -> None:
+        """Forget the samples more than ``window`` ns older than the newest one, except the
+        newest of those (so every stamp of the window stays bracketed) and the last two."""
+        size = len(self)
+        if size <= 2:
+            return
+        stamps = self.stamps
+        cutoff = int(stamps[-1]) - int(window)
+        if stamps[1] >= cutoff:
+            return
+        older = int(np.searchsorted(stamps, cutoff, side="left")) - 1
+        self.drop_front(min(older, size - 2))
+
+
 class TransformSeries:
     """Timestamped transforms of one link, interpolated in time (linear + slerp).
 
-    Samples live in growable numpy arrays: in-order appends (the usual case when streaming a
-    log) are amortized O(1), so interleaving ``add`` and ``at`` stays linear overall.
+    Samples live in :class:`SortedSamples` (amortized O(1) in-order appends), so interleaving
+    ``add`` and ``at`` over a streamed log stays linear. With ``max_history`` [ns] only the
+    samples of the last ``max_history`` ns before the newest one are kept (plus the one just
+    before them), so memory stays bounded on any log length.
     """
 
-    def __init__(self) -> None:
-        self._size = 0
-        self._stamps = np.empty(16, dtype=np.int64)
-        self._translations = np.empty((16, 3))
-        self._quaternions = np.empty((16, 4))
+    def __init__(self, max_history: int | None = None) -> None:
+        self.max_history = None if max_history is None else int(max_history)
+        self._samples = SortedSamples((3, 4))
+        #: The earliest stamp ever added (also after older samples were dropped).
+        self.first_stamp: int | None = None
 
     def add(self, stamp: int, matrix: ArrayLike) -> None:
         """Insert a transform at ``stamp`` [ns] (out of order is fine; equal stamps replace)."""
         translation, quaternion = matrix_to_translation_quaternion(matrix)
         stamp = int(stamp)
-        size = self._size
-        if size and stamp <= self._stamps[size - 1]:
-            position = int(np.searchsorted(self._stamps[:size], stamp))
-            if self._stamps[position] == stamp:
-                self._translations[position] = translation
-                self._quaternions[position] = quaternion
-                return
-        else:
-            position = size
-        if size == self._stamps.shape[0]:
-            capacity = 2 * size
-            self._stamps = np.resize(self._stamps, capacity)
-            self._translations = np.resize(self._translations, (capacity, 3))
-            self._quaternions = np.resize(self._quaternions, (capacity, 4))
-        if position < size:  # shift the later samples up by one
-            self._stamps[position + 1 : size + 1] = self._stamps[position:size].copy()
-            self._translations[position + 1 : size + 1] = self._translations[position:size].copy()
-            self._quaternions[position + 1 : size + 1] = self._quaternions[position:size].copy()
-        self._stamps[position] = stamp
-        self._translations[position] = translation
-        self._quaternions[position] = quaternion
-        self._size = size + 1
+        if self.first_stamp is None or stamp < self.first_stamp:
+            self.first_stamp = stamp
+        self._samples.add(stamp, translation, quaternion)
+        if self.max_history is not None:
+            self._samples.drop_older_than(self.max_history)
 
     def __len__(self) -> int:
-        return self._size
+        return len(self._samples)
 
     @property
     def first(self) -> int:
-        """Stamp of the first sample [ns]."""
-        if not self._size:
-            raise TransformLookupError("no data")
-        return int(self._stamps[0])
+        """Stamp of the first (kept) sample [ns]."""
+        if not len(self._samples):
+            raise TransformLookupError("no data", reason="no_data")
+        return int(self._samples.stamps[0])
 
     @property
     def last(self) -> int:
         """Stamp of the last sample [ns]."""
-        if not self._size:
-            raise TransformLookupError("no data")
-        return int(self._stamps[self._size - 1])
+        if not len(self._samples):
+            raise TransformLookupError("no data", reason="no_data")
+        return int(self._samples.stamps[-1])
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Views (stamps (M,) int64, translations (M, 3), quaternions (M, 4)), sorted by stamp."""
-        size = self._size
-        return self._stamps[:size], self._translations[:size], self._quaternions[:size]
+        samples = self._samples
+        return samples.stamps, samples.values(0), samples.values(1)
 
-    def at(self, stamps: ArrayLike, tolerance: int, name: str = "transform") -> np.ndarray:
+    def at(
+        self,
+        stamps: ArrayLike,
+        tolerance: int,
+        name: str = "transform",
+        max_gap: int | None = None,
+    ) -> np.ndarray:
         """Transforms (N, 4, 4) at ``stamps`` [ns].
 
         Between two samples: linear translation and slerp rotation. Before the first or after
         the last sample by at most ``tolerance`` ns: that end sample (no extrapolation).
-        Further out: :class:`TransformLookupError`.
+        Further out: :class:`TransformLookupError`. With ``max_gap`` [ns], a stamp inside a
+        gap between samples longer than that, and further than ``tolerance`` from both of its
+        ends, raises too (reason ``"gap"``).
         """
         times, translations, quaternions = self.arrays()
         query = np.atleast_1d(np.asarray(stamps, dtype=np.int64))
         if times.size == 0:
-            raise TransformLookupError(f"{name}: no data")
-        outside = (query < times[0] - tolerance) | (query > times[-1] + tolerance)
+            raise TransformLookupError(f"{name}: no data", reason="no_data")
+        before = query < times[0] - tolerance
+        after = query > times[-1] + tolerance
+        outside = before | after
         if outside.any():
-            bad = int(query[outside][0])
+            first_bad = int(np.flatnonzero(outside)[0])
+            bad = int(query[first_bad])
+            if after[first_bad]:
+                reason, note = "after", ""
+            elif self.first_stamp is not None and self.first_stamp < times[0]:
+                reason, note = "dropped", "; older samples were dropped"
+            else:
+                reason, note = "before", ""
             raise TransformLookupError(
                 f"{name}: no data at {bad / 1e9:.9f} s; available from {times[0] / 1e9:.9f} s "
-                f"to {times[-1] / 1e9:.9f} s (tolerance {tolerance / 1e9:g} s)"
+                f"to {times[-1] / 1e9:.9f} s (tolerance {tolerance / 1e9:g} s){note}",
+                reason=reason,
             )
         clamped = np.clip(query, times[0], times[-1])
         upper = np.clip(np.searchsorted(times, clamped, side="left"), 1, max(times.size - 1, 1))
         lower = upper - 1
         if times.size == 1:
             upper = lower = np.zeros_like(query)
-        span = (times[upper] - times[lower]).astype(np.float64)
+        span = times[upper] - times[lower]
+        if max_gap is not None:
+            in_gap = (span > max_gap) & (
+                np.minimum(clamped - times[lower], times[upper] - clamped) > tolerance
+            )
+            if in_gap.any():
+                k = int(np.flatnonzero(in_gap)[0])
+                raise TransformLookupError(
+                    f"{name}: no data at {query[k] / 1e9:.9f} s, inside a gap from "
+                    f"{times[lower[k]] / 1e9:.9f} s to {times[upper[k]] / 1e9:.9f} s",
+                    reason="gap",
+                )
+        span = span.astype(np.float64)
         fraction = np.where(span > 0, (clamped - times[lower]) / np.where(span > 0, span, 1), 0.0)
         translation = translations[lower] + fraction[:, None] * (
             translations[upper] - translations[lower]
@@ -228,6 +335,7 @@ class _Link:
     parent: str
     static: bool
     series: TransformSeries
+    matrix: np.ndarray | None = None  # a static link's transform
 
 
 class TransformBuffer:
@@ -235,11 +343,21 @@ class TransformBuffer:
 
     Static transforms are kept forever and valid at every time; dynamic ones are interpolated
     between samples and may be read up to ``tolerance`` ns before the first / after the last
-    sample (clamped, not extrapolated).
+    sample (clamped, not extrapolated). For streaming a long log, ``max_history`` [ns] keeps
+    only the last ``max_history`` ns of each dynamic link (as tf2's cache time), and
+    ``max_gap`` [ns] refuses to interpolate across longer gaps between samples (except within
+    ``tolerance`` of either end).
     """
 
-    def __init__(self, tolerance: int = 100_000_000) -> None:
+    def __init__(
+        self,
+        tolerance: int = 100_000_000,
+        max_history: int | None = None,
+        max_gap: int | None = None,
+    ) -> None:
         self.tolerance = int(tolerance)
+        self.max_history = None if max_history is None else int(max_history)
+        self.max_gap = None if max_gap is None else int(max_gap)
         self._links: dict[str, _Link] = {}
 
     # filling ---------------------------------------------------------------------------
@@ -254,23 +372,48 @@ class TransformBuffer:
         if link is None or link.parent != parent or link.static != static:
             if link is not None and link.parent != parent:
                 logger.warning("frame %s changes parent from %s to %s", child, link.parent, parent)
-            link = _Link(parent, static, TransformSeries())
+            link = _Link(parent, static, TransformSeries(None if static else self.max_history))
             self._links[child] = link
         if static:
             link.series = TransformSeries()
         link.series.add(int(stamp), matrix)
+        if static:
+            link.matrix = link.series.at([link.series.last], 0)[0]
 
-    def add_tf_message(self, msg: Any, static: bool = False) -> int:
-        """Add every transform of a tf2_msgs/TFMessage; returns how many."""
+    def add_tf_message(
+        self, msg: Any, static: bool = False, stamp: int | None = None, strict: bool = True
+    ) -> int:
+        """Add every transform of a tf2_msgs/TFMessage; returns how many were added.
+
+        ``stamp`` [ns] replaces the header stamps (e.g. the log time). With ``strict=False`` a
+        transform without frame names, from a frame to itself or with a zero quaternion is
+        skipped (logged at debug level) instead of raising ``ValueError``.
+        """
+        added = 0
         for transform in msg.transforms:
-            self.set_transform(
-                transform.header.frame_id,
-                transform.child_frame_id,
-                time_to_ns(transform.header.stamp),
-                transform_msg_to_matrix(transform.transform),
-                static=static,
-            )
-        return len(msg.transforms)
+            try:
+                if not strict and not (transform.header.frame_id and transform.child_frame_id):
+                    raise ValueError("transform without a frame name")
+                self.set_transform(
+                    transform.header.frame_id,
+                    transform.child_frame_id,
+                    time_to_ns(transform.header.stamp) if stamp is None else stamp,
+                    transform_msg_to_matrix(transform.transform),
+                    static=static,
+                )
+            except ValueError as error:
+                if strict:
+                    raise
+                logger.debug("skipped a transform to %s: %s", transform.child_frame_id, error)
+                continue
+            added += 1
+        return added
+
+    def forget_samples(self) -> None:
+        """Drop every dynamic sample but keep the tree (the links and their parents)."""
+        for link in self._links.values():
+            if not link.static:
+                link.series = TransformSeries(self.max_history)
 
     def add_record(self, record: Any, latched: bool = False) -> int:
         """Add a log record (``gridmap.io.reader.LogMessage``) of ``/tf`` or ``/tf_static``.
@@ -312,12 +455,25 @@ class TransformBuffer:
         link = self._links.get(_strip(frame))
         return bool(link and link.static)
 
+    def dynamic_links(self) -> dict[str, str]:
+        """child → parent of every dynamic link."""
+        return {child: link.parent for child, link in self._links.items() if not link.static}
+
     def time_range(self, frame: str) -> tuple[int, int] | None:
-        """(first, last) stamp [ns] of the dynamic link above ``frame`` (None: static, unknown)."""
+        """(first, last) stamp [ns] of the dynamic link above ``frame`` (None: static, unknown
+        or no samples)."""
         link = self._links.get(_strip(frame))
-        if link is None or link.static:
+        if link is None or link.static or not len(link.series):
             return None
         return link.series.first, link.series.last
+
+    def chain(self, frame: str) -> list[str]:
+        """``frame`` and its ancestors up to the root (just ``[frame]`` for an unknown frame;
+        stops before a frame would repeat)."""
+        chain = [_strip(frame)]
+        while (link := self._links.get(chain[-1])) is not None and link.parent not in chain:
+            chain.append(link.parent)
+        return chain
 
     def lookup(self, target_frame: str, source_frame: str, stamp: int | None = None) -> np.ndarray:
         """``T_target_source`` (4×4) at ``stamp`` [ns]; None → each link's latest sample."""
@@ -337,7 +493,8 @@ class TransformBuffer:
         if common is None:
             raise TransformLookupError(
                 f"cannot transform {source} to {target}: the frames are not connected "
-                f"(trees rooted at {up_source[-1]} and {up_target[-1]})"
+                f"(trees rooted at {up_source[-1]} and {up_target[-1]})",
+                reason="not_connected",
             )
         t_common_source = self._to_ancestor(up_source, common, stamps)
         t_common_target = self._to_ancestor(up_target, common, stamps)
@@ -356,13 +513,16 @@ class TransformBuffer:
         known = frame in self._links or any(link.parent == frame for link in self._links.values())
         if not known:
             raise TransformLookupError(
-                f"frame {frame} does not exist (known frames: {', '.join(self.frames) or 'none'})"
+                f"frame {frame} does not exist (known frames: {', '.join(self.frames) or 'none'})",
+                reason="unknown_frame",
             )
         chain = [frame]
         while chain[-1] in self._links:
             parent = self._links[chain[-1]].parent
             if parent in chain:
-                raise TransformLookupError(f"the frames {' -> '.join(chain)} form a loop")
+                raise TransformLookupError(
+                    f"the frames {' -> '.join(chain)} form a loop", reason="loop"
+                )
             chain.append(parent)
         return chain
 
@@ -375,13 +535,13 @@ class TransformBuffer:
             link = self._links[frame]
             name = f"transform {link.parent} -> {frame}"
             series = link.series
-            if link.static:
-                step = np.broadcast_to(series.at([series.last], 0, name), (count, 4, 4))
+            if link.static and link.matrix is not None:
+                step = np.broadcast_to(link.matrix, (count, 4, 4))
             else:
                 query = np.array(
                     [series.last if s is None else int(s) for s in stamps], dtype=np.int64
                 )
-                step = series.at(query, self.tolerance, name)
+                step = series.at(query, self.tolerance, name, self.max_gap)
             out = step @ out
         return out
 
@@ -391,6 +551,8 @@ class TransformBuffer:
         for child, link in sorted(self._links.items()):
             if link.static:
                 lines.append(f"{link.parent} -> {child} (static)")
+            elif not len(link.series):
+                lines.append(f"{link.parent} -> {child} (no samples)")
             else:
                 first, last = link.series.first, link.series.last
                 lines.append(
