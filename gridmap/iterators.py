@@ -95,6 +95,13 @@ def _finite_number(value: Any, name: str) -> float:
     return number
 
 
+def _radius(value: Any) -> float:
+    radius = _finite_number(value, "radius")
+    if radius < 0:
+        raise ValueError(f"radius must not be negative, got {radius}")
+    return radius
+
+
 # --------------------------------------------------------------------------------------------
 # geometry snapshot
 
@@ -113,10 +120,10 @@ class _Geometry:
         self.length = np.asarray(grid_map.length, dtype=np.float64)
         # Centre of unwrapped cell (0, 0); cell u is at first_cell − r·u (grid_map's order).
         self.first_cell = self.position + (0.5 * self.length - 0.5 * self.resolution)
-        # Plain-float copies for the scalar corner computations.
+        # Plain-number copies for the scalar corner computations and for array shapes.
         self._length_xy = (float(self.length[0]), float(self.length[1]))
         self._position_xy = (float(self.position[0]), float(self.position[1]))
-        self._size_xy = (int(size[0]), int(size[1]))
+        self.shape = (int(size[0]), int(size[1]))
 
     def row_x(self, first: int, count: int) -> NDArray[np.float64]:
         """x of the cell centres of unwrapped rows first … first + count − 1."""
@@ -131,6 +138,11 @@ class _Geometry:
         if not self.start.any():
             return unwrapped
         return (unwrapped + self.start) % self.size
+
+    def buffer_cell(self, unwrapped: NDArray[np.intp]) -> tuple[int, int]:
+        """Buffer index of one unwrapped index, as plain ints."""
+        b0, b1 = ((unwrapped + self.start) % self.size).tolist()
+        return b0, b1
 
     def to_unwrapped(self, buffer_index: NDArray[np.intp]) -> NDArray[np.intp]:
         """Unwrapped indices of buffer indices."""
@@ -148,7 +160,7 @@ class _Geometry:
         )
         index = []
         for p, length, centre, n in zip(
-            (float(bx), float(by)), self._length_xy, self._position_xy, self._size_xy, strict=True
+            (float(bx), float(by)), self._length_xy, self._position_xy, self.shape, strict=True
         ):
             i = math.trunc(-(((p - 0.5 * length) - centre) / self.resolution))
             index.append(min(max(i, 0), n - 1))
@@ -172,9 +184,9 @@ def _scatter_block(
     geometry: _Geometry, block: NDArray[np.bool_], start: NDArray[np.intp]
 ) -> NDArray[np.bool_]:
     """Full buffer-order mask holding ``block`` at unwrapped ``start`` (≤ 4 slice copies)."""
-    n0, n1 = (int(v) for v in geometry.size)
+    n0, n1 = geometry.shape
     mask = np.zeros((n0, n1), dtype=bool)
-    b0, b1 = (int(v) for v in (start + geometry.start) % geometry.size)
+    b0, b1 = geometry.buffer_cell(start)
     rows = _wrapped_slices(b0, block.shape[0], n0)
     cols = _wrapped_slices(b1, block.shape[1], n1)
     for dst_rows, src_rows in rows:
@@ -216,7 +228,7 @@ def _runs_mask(
     the columns must not wrap. The flat mask is then alternating False/True runs, which
     ``np.repeat`` writes directly (no zero fill, no temporary block).
     """
-    n0, n1 = (int(v) for v in geometry.size)
+    n0, n1 = geometry.shape
     ni = first.shape[0]
     width = np.maximum(stop - first, 0)
     rows = np.arange(b0, b0 + ni)
@@ -263,7 +275,7 @@ class _CellIterator:
 
     def mask(self) -> NDArray[np.bool_]:
         """Bool array of shape ``size`` (buffer order), True on the visited cells."""
-        n0, n1 = (int(v) for v in self._geometry.size)
+        n0, n1 = self._geometry.shape
         mask = np.zeros((n0, n1), dtype=bool)
         idx = self.indices()
         mask[idx[:, 0], idx[:, 1]] = True
@@ -307,15 +319,17 @@ class _SubmapRegion(_CellIterator):
         """Optional fast path: per submap row the inside columns [first, stop)."""
         return None
 
+    def _inside_block(self) -> NDArray[np.bool_]:
+        """``_block()`` with None (all inside) made explicit."""
+        block = self._block()
+        return np.ones(tuple(int(v) for v in self._size), dtype=bool) if block is None else block
+
     def _full_block(self) -> NDArray[np.bool_]:
         intervals = self._row_intervals()
         if intervals is not None:
             offset, width = _interval_offsets(*intervals, int(self._size[1]))
             return offset < width
-        block = self._block()
-        if block is None:
-            block = np.ones(tuple(int(v) for v in self._size), dtype=bool)
-        return block
+        return self._inside_block()
 
     def _compute_indices(self) -> NDArray[np.intp]:
         if np.any(self._size <= 0):
@@ -330,9 +344,7 @@ class _SubmapRegion(_CellIterator):
             run_start = np.cumsum(counts) - counts
             jj = np.arange(ii.shape[0]) - np.repeat(run_start - first, counts)
         else:
-            block = self._block()
-            if block is None:
-                block = np.ones(tuple(int(v) for v in self._size), dtype=bool)
+            block = self._inside_block()
             ii, jj = np.divmod(np.flatnonzero(block), nj)  # row-major: j fastest, as grid_map
         unwrapped = np.empty((ii.shape[0], 2), dtype=np.intp)
         unwrapped[:, 0] = ii
@@ -344,19 +356,19 @@ class _SubmapRegion(_CellIterator):
     def mask(self) -> NDArray[np.bool_]:
         """Bool array of shape ``size`` (buffer order), True on the region's cells."""
         if np.any(self._size <= 0):
-            return np.zeros(tuple(int(v) for v in self._geometry.size), dtype=bool)
+            return np.zeros(self._geometry.shape, dtype=bool)
         intervals = self._row_intervals()
         if intervals is None:
             return _scatter_block(self._geometry, self._full_block(), self._start)
         g = self._geometry
-        b0, b1 = (int(v) for v in (self._start + g.start) % g.size)
-        if b1 + int(self._size[1]) <= int(g.size[1]):
+        b0, b1 = g.buffer_cell(self._start)
+        if b1 + int(self._size[1]) <= g.shape[1]:
             return _runs_mask(g, b0, b1, *intervals)
         # Compare straight into the (up to four) buffer pieces of the mask: no block copy.
         offset, width = _interval_offsets(*intervals, int(self._size[1]))
-        mask = np.zeros(tuple(int(v) for v in g.size), dtype=bool)
-        for dst_rows, src_rows in _wrapped_slices(b0, offset.shape[0], int(g.size[0])):
-            for dst_cols, src_cols in _wrapped_slices(b1, offset.shape[1], int(g.size[1])):
+        mask = np.zeros(g.shape, dtype=bool)
+        for dst_rows, src_rows in _wrapped_slices(b0, offset.shape[0], g.shape[0]):
+            for dst_cols, src_cols in _wrapped_slices(b1, offset.shape[1], g.shape[1]):
                 np.less(offset[src_rows, src_cols], width[src_rows], out=mask[dst_rows, dst_cols])
         return mask
 
@@ -369,13 +381,13 @@ class GridMapIterator(_CellIterator):
     """Every cell, in storage (column-major buffer) order, as grid_map's GridMapIterator."""
 
     def _compute_indices(self) -> NDArray[np.intp]:
-        n0, n1 = (int(v) for v in self._geometry.size)
+        n0, n1 = self._geometry.shape
         linear = np.arange(n0 * n1)
         return np.column_stack([linear % n0, linear // n0])
 
     def mask(self) -> NDArray[np.bool_]:
         """All True."""
-        return np.ones(tuple(int(v) for v in self._geometry.size), dtype=bool)
+        return np.ones(self._geometry.shape, dtype=bool)
 
 
 class SubmapIterator(_SubmapRegion):
@@ -407,7 +419,7 @@ class SubmapIterator(_SubmapRegion):
 
     def _compute_indices(self) -> NDArray[np.intp]:
         ni, nj = (int(v) for v in self._size)
-        n0, n1 = (int(v) for v in self._geometry.size)
+        n0, n1 = self._geometry.shape
         rows = (np.arange(ni) + self._start[0]) % n0
         cols = (np.arange(nj) + self._start[1]) % n1
         unwrapped = np.empty((ni * nj, 2), dtype=np.intp)
@@ -434,9 +446,7 @@ class CircleIterator(_SubmapRegion):
     def __init__(self, grid_map: GridMap, center: ArrayLike, radius: float) -> None:
         super().__init__(grid_map)
         self.center = _finite_pair(center, "center")
-        self.radius = _finite_number(radius, "radius")
-        if self.radius < 0:
-            raise ValueError(f"radius must not be negative, got {self.radius}")
+        self.radius = _radius(radius)
         self._start, self._size = self._geometry.corner_submap(
             self.center + self.radius, self.center - self.radius
         )
@@ -581,13 +591,13 @@ class PolygonIterator(_SubmapRegion):
         The cumulative XOR is written straight into the (up to four) buffer pieces.
         """
         g = self._geometry
-        n0, n1 = (int(v) for v in g.size)
+        n0, n1 = g.shape
         mask = np.zeros((n0, n1), dtype=bool)
         if np.any(self._size <= 0):
             return mask
         toggles = self._toggles()
         ni, nj = (int(v) for v in self._size)
-        b0, b1 = (int(v) for v in (self._start + g.start) % g.size)
+        b0, b1 = g.buffer_cell(self._start)
         out = mask.view(np.uint8)
         for dst_cols, src_cols in _wrapped_slices(b1, nj, n1):
             carry = None
@@ -764,9 +774,7 @@ class SpiralIterator(_CellIterator):
     def __init__(self, grid_map: GridMap, center: ArrayLike, radius: float) -> None:
         super().__init__(grid_map)
         self.center = _finite_pair(center, "center")
-        self.radius = _finite_number(radius, "radius")
-        if self.radius < 0:
-            raise ValueError(f"radius must not be negative, got {self.radius}")
+        self.radius = _radius(radius)
         self.n_rings = math.ceil(self.radius / self._geometry.resolution)
         self._center_index = self._geometry.raw_unwrapped_index(self.center)
 
@@ -775,7 +783,7 @@ class SpiralIterator(_CellIterator):
         centre = self._center_index
         # Ring d holds offsets of norm in [d, d + 1): rings wholly outside the map are empty
         # and need not be built.
-        n0, n1 = (int(v) for v in g.size)
+        n0, n1 = g.shape
         near = [max(0 - c, 0, c - (n - 1)) for c, n in zip(centre.tolist(), (n0, n1), strict=True)]
         far = [
             max(abs(c), abs(c - (n - 1))) for c, n in zip(centre.tolist(), (n0, n1), strict=True)
@@ -851,7 +859,7 @@ class SlidingWindowIterator(_CellIterator):
 
     def _compute_indices(self) -> NDArray[np.intp]:
         g = self._geometry
-        n0, n1 = (int(v) for v in g.size)
+        n0, n1 = g.shape
         linear = np.arange(n0 * n1)
         indices = np.column_stack([linear % n0, linear // n0])
         if self.edge_handling == "inside":
