@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gridmap import geometry as _geometry
-from gridmap.polygon import Polygon
+from gridmap.polygon import Polygon, _as_point
 
 if TYPE_CHECKING:
     from gridmap.geometry import BufferRegion
@@ -57,18 +57,6 @@ _EDGE_HANDLINGS = ("crop", "inside", "empty", "mean")
 
 # --------------------------------------------------------------------------------------------
 # argument checks
-
-
-def _finite_pair(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a pair of numbers, got {value!r}") from error
-    if arr.shape != (2,):
-        raise ValueError(f"{name} must be a pair of numbers, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
 
 
 def _int_pair(value: ArrayLike, name: str) -> NDArray[np.intp]:
@@ -445,7 +433,7 @@ class CircleIterator(_SubmapRegion):
 
     def __init__(self, grid_map: GridMap, center: ArrayLike, radius: float) -> None:
         super().__init__(grid_map)
-        self.center = _finite_pair(center, "center")
+        self.center = _as_point(center, "center")
         self.radius = _radius(radius)
         self._start, self._size = self._geometry.corner_submap(
             self.center + self.radius, self.center - self.radius
@@ -504,8 +492,8 @@ class EllipseIterator(_SubmapRegion):
         self, grid_map: GridMap, center: ArrayLike, length: ArrayLike, rotation: float = 0.0
     ) -> None:
         super().__init__(grid_map)
-        self.center = _finite_pair(center, "center")
-        self.length = _finite_pair(length, "length")
+        self.center = _as_point(center, "center")
+        self.length = _as_point(length, "length")
         if np.any(self.length <= 0):
             raise ValueError(f"length must be positive, got {self.length.tolist()}")
         self.rotation = _finite_number(rotation, "rotation")
@@ -624,8 +612,8 @@ class LineIterator(_CellIterator):
 
     def __init__(self, grid_map: GridMap, start: ArrayLike, end: ArrayLike) -> None:
         super().__init__(grid_map)
-        start_position = _finite_pair(start, "start")
-        end_position = _finite_pair(end, "end")
+        start_position = _as_point(start, "start")
+        end_position = _as_point(end, "end")
         start_index = self._index_limited_to_map(start_position, end_position)
         end_index = (
             None
@@ -773,7 +761,7 @@ class SpiralIterator(_CellIterator):
 
     def __init__(self, grid_map: GridMap, center: ArrayLike, radius: float) -> None:
         super().__init__(grid_map)
-        self.center = _finite_pair(center, "center")
+        self.center = _as_point(center, "center")
         self.radius = _radius(radius)
         self.n_rings = math.ceil(self.radius / self._geometry.resolution)
         self._center_index = self._geometry.raw_unwrapped_index(self.center)
