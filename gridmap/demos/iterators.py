@@ -125,13 +125,9 @@ class _Recorder:
         return np.stack([(top[1] - xy[:, 1]) / m.resolution, (top[0] - xy[:, 0]) / m.resolution], 1)
 
     def frame(
-        self,
-        name: str,
-        values: np.ndarray,
-        value_range: tuple[float, float],
-        current: Sequence[int] | None,
-        outline: np.ndarray | None,
+        self, values: np.ndarray, value_range: tuple[float, float], current: Sequence[int] | None
     ) -> None:
+        """Log one step: ``values`` as the layer image and 3-D cells, a marker on ``current``."""
         if self.rec is None:
             return
         import rerun as rr
@@ -191,6 +187,7 @@ class _Recorder:
         )
 
     def region(self, name: str, outline: np.ndarray | None) -> None:
+        """Log the start of an iterator: its name and the outline of its region (if any)."""
         if self.rec is None:
             return
         import rerun as rr
@@ -261,7 +258,7 @@ def run(
         for k, index in enumerate(indices):
             order[index[0], index[1]] = k
             if k % stride == stride - 1 or k == len(indices) - 1:
-                recorder.frame(name, order, value_range, index, outline)
+                recorder.frame(order, value_range, index)
         result.figures[name] = [float(len(indices))]
         result.report(f"{name} iterator: {len(indices)} cells")
     if rec is not None:
@@ -281,15 +278,14 @@ def _sliding_window(
     values = np.array(grid_map["copy"], dtype=np.float64)
     recorder.region("sliding_window", np.asarray(POLYGON))
     window_iterator = it.SlidingWindowIterator(grid_map, "copy", "crop", WINDOW_SIZE)
-    count = 0
     for k, (index, window) in enumerate(window_iterator):
         finite = window[np.isfinite(window)]
         values[index[0], index[1]] = finite.mean() if finite.size else np.nan
-        count += 1
         if k % stride == stride - 1:
-            recorder.frame("sliding_window", values, (0.0, 1.0), index, None)
-    recorder.frame("sliding_window", values, (0.0, 1.0), None, None)
+            recorder.frame(values, (0.0, 1.0), index)
+    recorder.frame(values, (0.0, 1.0), None)
     grid_map.add("type", values)
+    count = len(window_iterator)
     result.figures["sliding_window"] = [float(count)]
     result.report(f"sliding_window iterator: {count} cells (3 × 3 mean of finites)")
 
