@@ -291,6 +291,7 @@ class Replay:
         self.options = options
         self.progress = progress or Progress()
         self.summary = ReplaySummary()
+        self.input_paths: list[Path] = []
         self.tolerance_ns = int(options.pose_tolerance * _NS)
         keep = int(options.pose_history * _NS)
         # Interpolate across pose dropouts of up to a second (or twice the tolerance).
@@ -576,9 +577,9 @@ class Replay:
         self.rec = None
         self.bag = None
         self.png_dir: Path | None = None
-        for target in (opts.rrd, opts.bag, opts.png):
+        for option, target in (("--rrd", opts.rrd), ("--bag", opts.bag), ("--png", opts.png)):
             if target is not None:
-                check_output(target, opts.overwrite)
+                check_output(target, opts.overwrite, inputs=self.input_paths, option=option)
         if opts.rrd is not None:
             from gridmap.viz import new_recording, replay_blueprint
 
@@ -957,7 +958,7 @@ class Replay:
         opts = self.options
         summary = self.summary
         wall_start = time.perf_counter()
-        paths = self._log_paths()
+        paths = self.input_paths = self._log_paths()
         with open_log(paths, opts.msg_paths) as reader:
             summary.log = reader.name
             self.config_topics = self._config_topics()

@@ -296,18 +296,15 @@ class _Exporter:
 
 
 def _check_not_inputs(outputs: _Outputs, inputs: Sequence[Path]) -> None:
-    """Refuse an output that would replace (or sit around) a file being read, even with
-    --overwrite: a mistyped name must not turn a whole log into one GridMap."""
-    sources = [p.resolve() for p in inputs]
+    """Refuse an output that would replace a file being read (a --bag folder around one too)."""
+    from gridmap.io.writer import check_output
+
     for flag, path in (("--bag", outputs.bag), ("--npz", outputs.npz), ("--png", outputs.png)):
-        if path is None:
-            continue
-        target = path.resolve()
-        for source, given in zip(sources, inputs, strict=True):
-            if target == source or (flag == "--bag" and target in source.parents):
-                raise OutputError(
-                    f"{path}: {flag} would replace the input {given}; choose another name"
-                )
+        if path is not None:
+            # PNGs are added to an existing folder, so a --png folder around the input is fine
+            check_output(
+                path, overwrite=True, inputs=inputs, option=flag, replaces_folder=flag != "--png"
+            )
 
 
 def _check_outputs_free(outputs: _Outputs) -> None:

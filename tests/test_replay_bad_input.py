@@ -348,3 +348,17 @@ def test_interrupt_finishes_the_outputs_with_what_was_mapped(tmp_path):
     assert counts["/elevation_map_raw"] == 9
     assert counts["/elevation_map"] >= 1
     assert (tmp_path / "out.rrd").stat().st_size > 0
+
+
+@pytest.mark.parametrize("option", ["--bag", "--rrd", "--png"])
+def test_output_named_like_the_input_is_refused_even_with_overwrite(tmp_path: Path, option: str):
+    log = tmp_path / "walk.bag"
+    log.write_bytes(SAMPLE.read_bytes())
+    target = log if option != "--png" else tmp_path  # a --png folder around the log
+    result = CliRunner().invoke(
+        cli, ["replay", str(log), "--config", str(CONFIG), option, str(target), "--overwrite"]
+    )
+    assert result.exit_code == 1
+    assert "would replace the input" in result.output
+    assert "Traceback" not in result.output
+    assert log.read_bytes() == SAMPLE.read_bytes()

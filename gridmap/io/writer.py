@@ -17,7 +17,7 @@ import logging
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -74,9 +74,28 @@ def ros_version_for_path(path: Path | str) -> int:
     return 1 if Path(path).suffix == ".bag" else 2
 
 
-def check_output(path: Path | str, overwrite: bool) -> Path:
-    """Return ``path`` as a Path, raising OutputError when it exists and ``overwrite`` is off."""
+def check_output(
+    path: Path | str,
+    overwrite: bool,
+    *,
+    inputs: Sequence[Path | str] = (),
+    option: str = "the output",
+    replaces_folder: bool = True,
+) -> Path:
+    """Return ``path`` as a Path, raising OutputError when it exists and ``overwrite`` is off.
+
+    An output that is one of ``inputs`` is refused even with ``overwrite`` (a mistyped name must
+    not replace the log being read), and so is a folder around one unless the output only adds
+    files to an existing folder (``replaces_folder=False``).
+    """
     target = Path(path)
+    resolved = target.resolve()
+    for given in inputs:
+        source = Path(given).resolve()
+        if resolved == source or (replaces_folder and resolved in source.parents):
+            raise OutputError(
+                f"{target}: {option} would replace the input {given}; choose another name"
+            )
     if (target.exists() or target.is_symlink()) and not overwrite:
         raise OutputError(f"{target} exists; pass --overwrite to replace it")
     return target
