@@ -146,13 +146,11 @@ def test_truncated_mcap_keeps_the_good_part(tmp_path):
         str(folder / "truncated.mcap"), "--config", str(CONFIG), "--bag", str(tmp_path / "out.bag")
     )
     assert "Traceback" not in out
-    if code == 0:
-        # The readable first part was mapped; the summary says so.
-        used = int(out.split("frames: ")[1].split(" used")[0])
-        assert 10 <= used < 41
-        assert (tmp_path / "out.bag").exists()
-    else:
-        assert code == 1 and "truncated.mcap" in out
+    # The complete chunks before the cut are mapped and written; the summary says how many.
+    assert code == 0, out
+    used = int(out.split("frames: ")[1].split(" used")[0])
+    assert 10 <= used < 41
+    assert (tmp_path / "out.bag").exists()
 
 
 def test_existing_output_is_not_overwritten(tmp_path):
