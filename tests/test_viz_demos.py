@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PIL import Image
+from test_viz_visualizations import SIMPLE_DEMO_ROS2  # grid_map's simple_demo.yaml
 
 from gridmap.demos import DEMOS, demo_module, image, iterators, move, simple, tutorial
 from gridmap.errors import ConfigError, LogReadError, OutputError
@@ -238,27 +239,9 @@ def test_demo_runs_as_a_python_module(tmp_path):
     assert out.stat().st_size > 0
 
 
-SIMPLE_DEMO_YAML = """\
-grid_map_visualization:
-  ros__parameters:
-    grid_map_topic: /grid_map
-    grid_map_visualizations: [elevation_points, elevation_grid]
-    elevation_points:
-      type: point_cloud
-      params:
-        layer: elevation
-    elevation_grid:
-      type: occupancy_grid
-      params:
-        layer: elevation
-        data_min: 0.08
-        data_max: -0.16
-"""
-
-
 def test_demo_applies_grid_maps_own_visualization_config(tmp_path):
     config = tmp_path / "simple_demo.yaml"
-    config.write_text(SIMPLE_DEMO_YAML)
+    config.write_text(SIMPLE_DEMO_ROS2)
     path = tmp_path / "simple.rrd"
     simple.run(path, duration=0.1, config=config)
     contents = RecordingContents(path)
@@ -273,7 +256,7 @@ def test_demo_applies_grid_maps_own_visualization_config(tmp_path):
 def test_demo_config_with_a_missing_layer_fails_before_writing(tmp_path):
     config = tmp_path / "bad.yaml"
     config.write_text(
-        SIMPLE_DEMO_YAML.replace(
+        SIMPLE_DEMO_ROS2.replace(
             "layer: elevation\n        data_min", "layer: height\n        data_min"
         )
     )
