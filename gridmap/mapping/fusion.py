@@ -13,7 +13,9 @@ empirical distribution of ``μ − 2σ`` / ``μ + 2σ`` (linear interpolation, s
 probability 0, largest at 1). Optionally the fused variance Σw(σ² + μ²)/Σw − μ̄².
 
 Vectorized: cells are grouped by the half-size of their ellipse's bounding box; each group is
-processed as (cells × offsets) arrays in chunks.
+processed as (offsets × cells) stacks in chunks. When every cell has the same ellipse (the common
+case: all at the minimum horizontal variance, a 3×3 kernel) the stacks are shifted windows of the
+padded layers, taken in blocks of rows, instead of gathers.
 """
 
 from __future__ import annotations
@@ -125,7 +127,6 @@ def fuse_layers(
     """Fuse unwrapped raw layers (shape (n0, n1)); ``target`` limits the cells to fuse."""
     n0, n1 = elevation.shape
     r = float(resolution)
-    sxy_all = np.where(np.isfinite(hvxy), hvxy, 0.0)
     valid = np.isfinite(elevation) & np.isfinite(variance) & np.isfinite(hvx) & np.isfinite(hvy)
     centres = valid if target is None else valid & target
     out_e = np.full((n0, n1), np.nan, dtype=np.float32)
@@ -133,14 +134,19 @@ def fuse_layers(
     out_l = out_e.copy()
     out_c = np.full((n0, n1), np.nan, dtype=np.float32)
     out_v = out_e.copy() if compute_variance else None
-    ci, cj = np.nonzero(centres)
-    result = FusedLayers(out_e, out_u, out_l, out_c, out_v, cells=len(ci))
-    if len(ci) == 0:
+    n_centres = int(np.count_nonzero(centres))
+    result = FusedLayers(out_e, out_u, out_l, out_c, out_v, cells=n_centres)
+    if n_centres == 0:
         return result
-    out_c[ci, cj] = color[ci, cj]
-    sx = hvx[ci, cj].astype(np.float64)
-    sy = hvy[ci, cj].astype(np.float64)
-    sxy = sxy_all[ci, cj].astype(np.float64)
+    np.copyto(out_c, color, where=centres)
+    # boolean masks select in row-major order, the order of np.nonzero
+    sx = hvx[centres].astype(np.float64)
+    sy = hvy[centres].astype(np.float64)
+    sxy = hvxy[centres].astype(np.float64)
+    sxy[~np.isfinite(sxy)] = 0.0
+    uniform = bool(sx.min() == sx.max() and sy.min() == sy.max() and sxy.min() == 0.0 == sxy.max())
+    if uniform:  # the common case (e.g. every cell at the minimum): one ellipse for all
+        sx, sy, sxy = sx[:1], sy[:1], sxy[:1]
     semi_a, semi_b, cos_t, sin_t, sd1, sd2 = _ellipses(sx, sy, sxy, r)
     half_x = np.sqrt((semi_a * cos_t) ** 2 + (semi_b * sin_t) ** 2)
     half_y = np.sqrt((semi_a * sin_t) ** 2 + (semi_b * cos_t) ** 2)
@@ -153,34 +159,91 @@ def fuse_layers(
     sd = np.sqrt(np.maximum(variance.astype(np.float64), 0.0))
     elev = np.where(valid, elevation.astype(np.float64), np.nan)
     # float32 stacks: the storage precision, half the memory traffic of float64
-    padded = {
-        "mean": np.pad(elev, pad, constant_values=np.nan).astype(np.float32).ravel(),
-        "low": np.pad(elev - 2.0 * sd, pad, constant_values=np.nan).astype(np.float32).ravel(),
-        "up": np.pad(elev + 2.0 * sd, pad, constant_values=np.nan).astype(np.float32).ravel(),
+    grids = {
+        "valid": np.pad(valid, pad, constant_values=False),
+        "mean": np.pad(np.where(valid, elev, 0.0), pad).astype(np.float32),  # 0: not valid
+        "low": np.pad(elev - 2.0 * sd, pad, constant_values=np.nan).astype(np.float32),
+        "up": np.pad(elev + 2.0 * sd, pad, constant_values=np.nan).astype(np.float32),
     }
     if compute_variance:
-        padded["var"] = np.pad(np.where(valid, variance, np.nan), pad, constant_values=np.nan)
-        padded["var"] = padded["var"].astype(np.float64).ravel()
+        grids["var"] = np.pad(np.where(valid, variance, np.nan), pad, constant_values=np.nan)
+        grids["var"] = grids["var"].astype(np.float64)
+    cell = _CellEllipses(semi_a, semi_b, cos_t, sin_t, sd1, sd2, sx, sy, sxy, uniform)
+    if uniform:
+        _fuse_uniform(int(kx[0]), int(ky[0]), centres, pad, cell, grids, r, result)
+        return result
+    ci, cj = np.nonzero(centres)
+    padded = {name: g.ravel() for name, g in grids.items()}
     base = (ci + pad) * width + (cj + pad)
-    cell = _CellEllipses(semi_a, semi_b, cos_t, sin_t, sd1, sd2, sx, sy, sxy)
     group_key = kx * (n1 + 1) + ky
-    if (group_key == group_key[0]).all():  # the common case: one ellipse size everywhere
+    if (group_key == group_key[0]).all():  # one ellipse size everywhere
         groups = [(int(group_key[0]), np.arange(len(group_key)))]
     else:
         keys, inverse = np.unique(group_key, return_inverse=True)
         groups = [(int(k), np.flatnonzero(inverse == g)) for g, k in enumerate(keys)]
     for key, members in groups:
         gx, gy = int(key // (n1 + 1)), int(key % (n1 + 1))
-        di, dj = np.meshgrid(np.arange(-gx, gx + 1), np.arange(-gy, gy + 1), indexing="ij")
-        di, dj = di.ravel(), dj.ravel()
+        di, dj = _offset_grid(gx, gy)
         offsets = di * width + dj
-        dx = -di * r  # unwrapped index i runs along −x
-        dy = -dj * r
         chunk = max(1, CHUNK_ELEMENTS // len(di))
         for start in range(0, len(members), chunk):
             sel = members[start : start + chunk]
-            _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result)
+            weight, inside = _offset_weights(sel, -di * r, -dj * r, cell, r)
+            offs = offsets
+            if weight.shape[1] == 1 and not inside.all():  # drop offsets outside every ellipse
+                keep = inside[:, 0]
+                weight, offs = weight[keep], offs[keep]
+            flat = offs[:, None] + base[None, sel]
+            stacks = {name: padded[name][flat] for name in padded}
+            _fuse_stacks(weight, stacks, (ci[sel], cj[sel]), result)
     return result
+
+
+def _offset_grid(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column offsets of a (2gx + 1) × (2gy + 1) box, row-major."""
+    di, dj = np.meshgrid(np.arange(-gx, gx + 1), np.arange(-gy, gy + 1), indexing="ij")
+    return di.ravel(), dj.ravel()
+
+
+def _fuse_uniform(gx, gy, centres, pad, cell, grids, r, result) -> None:  # noqa: PLR0917
+    """Every centre has the same ellipse: stacks of shifted windows instead of gathers.
+
+    Processed in blocks of whole rows; the centres of a block are its cells in row-major order
+    (the order of np.nonzero), so the stacks equal those of the gathering path.
+    """
+    n0, n1 = centres.shape
+    width = n1 + 2 * pad
+    di, dj = _offset_grid(gx, gy)
+    weight, inside = _offset_weights(np.zeros(1, dtype=np.int64), -di * r, -dj * r, cell, r)
+    if not inside.all():  # drop offsets outside the ellipse
+        keep = inside[:, 0]
+        weight, di, dj = weight[keep], di[keep], dj[keep]
+    rows = max(1, CHUNK_ELEMENTS // (len(di) * n1))
+    for i0 in range(0, n0, rows):
+        i1 = min(n0, i0 + rows)
+        mask = centres[i0:i1]
+        full = bool(mask.all())
+        m = (i1 - i0) * n1 if full else int(np.count_nonzero(mask))
+        if m == 0:
+            continue
+        stacks = {name: np.empty((len(di), m), dtype=g.dtype) for name, g in grids.items()}
+        if full:
+            for k in range(len(di)):
+                a, b = pad + i0 + int(di[k]), pad + int(dj[k])
+                for name, g in grids.items():
+                    stacks[name][k] = g[a : a + i1 - i0, b : b + n1].ravel()
+        else:
+            ii, jj = np.nonzero(mask)
+            base = (ii + (pad + i0)) * width + (jj + pad)
+            for k in range(len(di)):
+                idx = base + int(di[k] * width + dj[k])
+                for name, g in grids.items():
+                    np.take(g.ravel(), idx, out=stacks[name][k])
+        if full:
+            where = (slice(i0, i1), slice(None))
+            _fuse_stacks(weight, stacks, where, result, shape=(i1 - i0, n1))
+        else:
+            _fuse_stacks(weight, stacks, (ii + i0, jj), result)
 
 
 @dataclass
@@ -194,6 +257,7 @@ class _CellEllipses:
     sx: np.ndarray
     sy: np.ndarray
     sxy: np.ndarray
+    uniform: bool = False  # one ellipse shared by all cells (arrays of length 1)
 
 
 def _mass(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -268,28 +332,26 @@ def _separable_weights(sel, dx, dy, e: _CellEllipses, r: float):
     return np.where(inside, weight, 0.0), inside
 
 
-def _fuse_chunk(sel, ci, cj, base, offsets, dx, dy, cell, padded, r, result) -> None:  # noqa: PLR0917
-    """Fuse the cells ``sel`` of one group; arrays are laid out (offsets S, cells M)."""
-    weight, inside = _offset_weights(sel, dx, dy, cell, r)
-    if weight.shape[1] == 1 and not inside.all():  # drop offsets outside every ellipse
-        keep = inside[:, 0]
-        weight, offsets = weight[keep], offsets[keep]
-    flat = offsets[:, None] + base[None, sel]
-    means = padded["mean"][flat]
-    valid = ~np.isnan(means)
-    w = np.where(valid, weight.astype(np.float32), np.float32(0.0))
-    np.copyto(means, 0.0, where=~valid)
+def _fuse_stacks(weight, stacks, where, result, shape=None) -> None:
+    """Fuse cells from their (offsets S, cells M) stacks; write them to ``result[where]``.
+
+    ``weight``: (S, 1) shared by all cells or (S, M); ``stacks``: the neighbours' mean, low, up
+    (and var) with NaN for invalid cells. ``shape``: reshape of the outputs for a block write.
+    """
+    means = stacks["mean"]  # 0 where not valid
+    valid = stacks["valid"]
+    w = np.multiply(valid, weight.astype(np.float32), dtype=np.float32)  # weight or 0
     total = w.sum(axis=0, dtype=np.float64)
     mean = (w * means).sum(axis=0, dtype=np.float64) / total
-    i = ci[sel]
-    j = cj[sel]
-    result.elevation[i, j] = mean
-    result.lower_bound[i, j] = _tail_quantile(padded["low"][flat], w, valid, total, 0.01)
-    result.upper_bound[i, j] = _tail_quantile(padded["up"][flat], w, valid, total, 0.99)
+    lower = _tail_quantile(stacks["low"], w, valid, total, 0.01)
+    upper = _tail_quantile(stacks["up"], w, valid, total, 0.99)
+    outputs = [(result.elevation, mean), (result.lower_bound, lower), (result.upper_bound, upper)]
     if result.variance is not None:
-        var = np.where(valid, padded["var"][flat], 0.0)
+        var = np.where(valid, stacks["var"], 0.0)
         second = (w * (var + means**2)).sum(axis=0) / total
-        result.variance[i, j] = np.maximum(second - mean**2, 0.0)
+        outputs.append((result.variance, np.maximum(second - mean**2, 0.0)))
+    for layer, values in outputs:
+        layer[where] = values if shape is None else values.reshape(shape)
 
 
 _TAIL_STEPS = 3  # distinct values walked before the remaining columns are sorted
@@ -307,32 +369,26 @@ def _tail_quantile(
     Walks the distinct values from the near end (smallest for the lower tail, largest for the
     upper) with their merged weights until the cumulative probability crosses ``prob``, then
     interpolates linearly — the same result as sorting (elevation_mapping's definition), in a few
-    masked min/max passes.
+    masked min/max passes. Invalid entries are NaN in ``values`` and 0 in ``w``: ``fmin``/``fmax``
+    and the comparisons leave them out, so no cleaned copy of the stack is made.
     """
     lower = prob < 0.5
-    inf = np.inf
-    v_lo = np.where(valid, values, inf)
-    smallest = v_lo.min(axis=0)
-    w_min = (w * (v_lo == smallest)).sum(axis=0)  # weight of the smallest value (probability 0)
+    smallest = np.fmin.reduce(values, axis=0)  # NaN-ignoring; the centre is always valid
+    w_min = (w * (values == smallest)).sum(axis=0)  # weight of the smallest value (probability 0)
     denom = total - w_min
     m = values.shape[1]
     out = np.empty(m)
     cols = np.arange(m)
+    v = values
     if lower:
-        v = v_lo
         prev, p_prev, cum = smallest, np.zeros(m), np.zeros(m)
     else:
-        v = np.where(valid, values, -inf)
-        prev = v.max(axis=0)
+        prev = np.fmax.reduce(values, axis=0)
         p_prev = np.ones(m)
-        cum = (w * (v == prev)).sum(axis=0)  # weight at and above ``prev``
-    all_values, all_w, all_valid = values, w, valid
+        cum = (w * (values == prev)).sum(axis=0)  # weight at and above ``prev``
     with np.errstate(divide="ignore", invalid="ignore"):
         for _ in range(_TAIL_STEPS):
-            if lower:
-                nxt = np.where(v > prev, v, inf).min(axis=0)
-            else:
-                nxt = np.where(v < prev, v, -inf).max(axis=0)
+            nxt = _next_value(v, prev, lower)
             single = ~np.isfinite(nxt)  # no further value: the quantile is ``prev``
             w_next = (w * (v == nxt)).sum(axis=0)
             if lower:
@@ -345,9 +401,10 @@ def _tail_quantile(
                 q = nxt + (prob - p_next) * (prev - nxt) / (p_prev - p_next)
             q = np.where(single, prev, q)
             done = hit | single
-            out[cols[done]] = q[done]
             if done.all():
+                out[cols] = q
                 break
+            out[cols[done]] = q[done]
             keep = ~done
             cols, v, w = cols[keep], v[:, keep], w[:, keep]
             denom = denom[keep]
@@ -355,10 +412,30 @@ def _tail_quantile(
             prev, p_prev = nxt[keep], p_next[keep]
         else:
             # many small weights near the tail: sort what is left
-            out[cols] = _packed_quantile(
-                all_values[:, cols], all_w[:, cols], all_valid[:, cols], prob
-            )
+            out[cols] = _packed_quantile(values[:, cols], w, valid[:, cols], prob)
     return out
+
+
+_NAN_BITS = np.uint32(0x7FC00000)  # OR-ed into any float32: a NaN
+
+
+def _next_value(v: np.ndarray, prev: np.ndarray, lower: bool) -> np.ndarray:
+    """Per column the smallest value above ``prev`` (largest below it for the upper tail).
+
+    NaN entries (invalid) are ignored; NaN when there is none. The entries at or beyond
+    ``prev`` are turned into NaN bit patterns (no select pass) and ``fmin``/``fmax`` skip them.
+    """
+    if v.dtype != np.float32:
+        return (
+            np.where(v > prev, v, np.inf).min(axis=0)
+            if lower
+            else np.where(v < prev, v, -np.inf).max(axis=0)
+        )
+    passed = v <= prev if lower else v >= prev
+    bits = passed.astype(np.uint32)
+    bits *= _NAN_BITS
+    bits |= v.view(np.uint32)
+    return (np.fmin if lower else np.fmax).reduce(bits.view(np.float32), axis=0)
 
 
 _VALUE_BITS = 42
