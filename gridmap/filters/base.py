@@ -118,19 +118,20 @@ class Filter:
             names.extend([value] if isinstance(value, str) else list(value))
         return names
 
-    def input_layers(self) -> list[str]:
-        """Layers that must exist before the filter runs (from parameters with role input)."""
-        names = self._layers_with_role("input")
-        for prefix in self._layers_with_role("input_prefix"):
+    def _layers_of(self, role: str) -> list[str]:
+        """Layers named by parameters with ``role``, then <prefix>x/y/z of ``role``_prefix."""
+        names = self._layers_with_role(role)
+        for prefix in self._layers_with_role(role + "_prefix"):
             names.extend(prefix + axis for axis in "xyz")
         return names
 
+    def input_layers(self) -> list[str]:
+        """Layers that must exist before the filter runs (from parameters with role input)."""
+        return self._layers_of("input")
+
     def output_layers(self) -> list[str]:
         """Layers the filter adds or overwrites."""
-        names = self._layers_with_role("output")
-        for prefix in self._layers_with_role("output_prefix"):
-            names.extend(prefix + axis for axis in "xyz")
-        return names
+        return self._layers_of("output")
 
     def removed_layers(self) -> list[str]:
         """Layers the filter erases."""
