@@ -9,7 +9,6 @@ expression); the matrices and expected values are those of the C++ test.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from gridmap.filters.expression import evaluate
 
