@@ -24,6 +24,13 @@ def _parse(f: Filter) -> Expression:
         raise f.config_error("expression", str(error)) from None
 
 
+def _evaluate(expression: Expression, variables: dict[str, np.ndarray], where: str) -> np.ndarray:
+    try:
+        return expression.evaluate(variables, dtype=np.float32)
+    except ExpressionError as error:
+        raise FilterError(f"{where}: expression: {error}") from None
+
+
 class MathExpressionFilter(Filter):
     """Evaluate an expression over whole layers (layers are the variables)."""
 
@@ -41,10 +48,7 @@ class MathExpressionFilter(Filter):
 
     def apply(self, grid_map: GridMap) -> None:
         variables = {n: grid_map.get_unwrapped(n) for n in self.expression.names if n in grid_map}
-        try:
-            result = self.expression.evaluate(variables, dtype=np.float32)
-        except ExpressionError as error:
-            raise FilterError(f"{self.where}: expression: {error}") from None
+        result = _evaluate(self.expression, variables, self.where)
         size = tuple(int(n) for n in grid_map.size)
         if result.shape == (1, 1):
             result = np.full(size, result[0, 0])
@@ -120,14 +124,11 @@ class SlidingWindowMathExpressionFilter(Filter):
                 )
         if not p["compute_empty_cells"]:
             out[~np.isfinite(data)] = np.nan
-        grid_map.set_unwrapped(p["output_layer"], out.astype(np.float32))
+        grid_map.set_unwrapped(p["output_layer"], out)
 
     def _scalar_per_window(self, windows: np.ndarray, name: str) -> np.ndarray:
         variables = {name: windows}
-        try:
-            result = self.expression.evaluate(variables, dtype=np.float32)
-        except ExpressionError as error:
-            raise FilterError(f"{self.where}: expression: {error}") from None
+        result = _evaluate(self.expression, variables, self.where)
         if result.shape[-2:] != (1, 1):
             raise FilterError(
                 f"{self.where}: the expression must give a scalar per window, got a "
