@@ -113,24 +113,25 @@ def _locate(g: _Grid, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _g._indices_from_points(pts, lx, ly, cx, cy, g.r, g.n0, g.n1, 0, 0)
 
 
+def _block_corner(
+    p: np.ndarray, first: float, r: float, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Along one axis: (index of the 2×2 block's min corner, offset from its centre in cells).
+
+    The corner is the cell itself when the position is at or above its centre (the other
+    corner is then the + neighbour, index − 1), else the − neighbour (index + 1).
+    """
+    d = p - (first - r * u)  # offset from the cell centre, in cells after the division
+    d /= r
+    below = d < 0.0
+    d += below
+    return u + below, d
+
+
 def _linear(g: _Grid, px: np.ndarray, py: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Bilinear values; the nearest cell where the 2×2 block leaves the map."""
-    r = g.r
-    # The block's min-x/min-y corner: the cell itself when the position is at or above its
-    # centre (the other corner is then the +x/+y neighbour, index − 1), else the −x neighbour.
-    # d = offset from the cell centre in cells; rx = offset from the corner's centre.
-    dx = px - (g.first_x - r * u)
-    dx /= r
-    below_x = dx < 0.0
-    u0 = u + below_x
-    rx = dx
-    rx += below_x
-    dy = py - (g.first_y - r * v)
-    dy /= r
-    below_y = dy < 0.0
-    v0 = v + below_y
-    ry = dy
-    ry += below_y
+    u0, rx = _block_corner(px, g.first_x, g.r, u)
+    v0, ry = _block_corner(py, g.first_y, g.r, v)
     row, row_plus_x, col, col_plus_y = g.tables()
     r0 = np.take(row, u0)
     r1 = np.take(row_plus_x, u0)
