@@ -63,6 +63,25 @@ def _numbered(items: Iterable[T]) -> Iterator[tuple[int, T, bool]]:
     yield index, current, True
 
 
+def _sampled_maps(
+    reader: object, topic: str, every: int, source: str
+) -> Iterator[tuple[int, object | None]]:
+    """(stamp, GridMap) of every ``every``-th message on ``topic`` and of the last one; the map
+    is None (and a warning logged) where the message cannot be converted."""
+    from gridmap.io.grid_map_msg import message_to_grid_map
+
+    messages = reader.messages(topic)  # type: ignore[attr-defined]
+    for number, message, is_last in _numbered(messages):
+        if number % every and not is_last:
+            continue
+        try:
+            grid_map = message_to_grid_map(message.msg, source=source)
+        except MessageConversionError as error:
+            logger.warning("skipped a message: %s", error)
+            grid_map = None
+        yield message.stamp, grid_map
+
+
 @click.command(short_help="GridMap messages of LOG into a Rerun recording.")
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option(
@@ -106,7 +125,6 @@ def view(
     overwrite: bool,
 ) -> None:
     """Turn the GridMap messages in LOG into a Rerun recording (grid_map_visualization types)."""
-    from gridmap.io.grid_map_msg import message_to_grid_map
     from gridmap.io.reader import open_log
     from gridmap.viz import (
         close_recording,
@@ -137,13 +155,8 @@ def view(
         count = skipped = 0
         rec = None
         try:
-            for number, message, is_last in _numbered(reader.messages(chosen)):
-                if number % every and not is_last:
-                    continue
-                try:
-                    grid_map = message_to_grid_map(message.msg, source=f"{log} {chosen}")
-                except MessageConversionError as error:
-                    logger.warning("skipped a message: %s", error)
+            for stamp, grid_map in _sampled_maps(reader, chosen, every, f"{log} {chosen}"):
+                if grid_map is None:
                     skipped += 1
                     continue
                 config.check(grid_map)  # a layer the map lacks: the first map fails before writing
@@ -154,7 +167,7 @@ def view(
                         stats_path=None,
                     )
                     rec = new_recording("gridmap_view", part, blueprint)
-                set_time(rec, message.stamp)  # the header stamp (log time without a header)
+                set_time(rec, stamp)  # the header stamp (log time without a header)
                 config.visualize(rec, entity, grid_map)
                 if images:
                     for layer in grid_map.layers:
