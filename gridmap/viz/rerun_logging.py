@@ -304,17 +304,18 @@ def log_point_cloud(
 
 
 def _as_rgba(colors: np.ndarray, n: int) -> np.ndarray:
+    """RGBA uint8 (n, 4) from packed floats (n,), or RGB(A) as uint8 or 0..1 floats (n, 3|4)."""
     if colors.ndim == 1:
         if len(colors) != n:
             raise ValueError(f"got {len(colors)} packed colours for {n} points")
-        rgb = unpack_rgb(colors)
-        return np.concatenate([rgb, np.full((n, 1), 255, np.uint8)], axis=1)
-    if colors.shape[0] != n or colors.shape[1] not in (3, 4):
-        raise ValueError(f"colours must be (N, 3) or (N, 4) for N={n}, got {colors.shape}")
-    if np.issubdtype(colors.dtype, np.floating):
-        colors = np.round(np.clip(colors, 0.0, 1.0) * 255.0)
-    colors = colors.astype(np.uint8)
-    if colors.shape[1] == 3:
+        colors = unpack_rgb(colors)
+    else:
+        if colors.shape[0] != n or colors.shape[1] not in (3, 4):
+            raise ValueError(f"colours must be (N, 3) or (N, 4) for N={n}, got {colors.shape}")
+        if np.issubdtype(colors.dtype, np.floating):
+            colors = np.round(np.clip(colors, 0.0, 1.0) * 255.0)
+        colors = colors.astype(np.uint8)
+    if colors.shape[1] == 3:  # opaque
         colors = np.concatenate([colors, np.full((n, 1), 255, np.uint8)], axis=1)
     return colors
 
