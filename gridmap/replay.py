@@ -754,7 +754,8 @@ class Replay:
                 if self.options.decimate > 1:
                     cloud = decimated_cloud(item.msg, self.options.decimate)
                 else:
-                    cloud = pointcloud2_to_array(item.msg)
+                    # the mapper needs x, y, z and the colour: no other field is gathered
+                    cloud = pointcloud2_to_array(item.msg, fields=[])
             except GridMapError as error:
                 summary.skipped["bad_cloud"] += 1
                 self._warn(f"{item.topic} at {item.stamp} ns: {error}")
@@ -1134,6 +1135,7 @@ def decimated_cloud(msg: Any, step: int) -> Any:
         stamp=time_to_ns(msg.header.stamp),
         height=sub.shape[0],
         width=sub.shape[1],
+        fields=[],
         source="PointCloud2",
     )
 

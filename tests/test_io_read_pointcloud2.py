@@ -268,3 +268,72 @@ def test_round_trip_property(*, count, rows, coord, big_endian, extra, padding, 
     if count:
         ref = reference_points(msg)
         np.testing.assert_array_equal(cloud.xyz[:, 2], np.asarray(ref["z"], dtype=coord))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    count=st.integers(1, 3000),
+    coord=st.sampled_from([np.float32, np.float64]),
+    big_endian=st.booleans(),
+    padding=st.sampled_from([0, 4]),
+    colors=st.booleans(),
+    bad_fraction=st.sampled_from([0.0, 0.001, 0.05, 0.5]),
+    clustered=st.booleans(),
+    remove_nans=st.booleans(),
+    remove_zeros=st.booleans(),
+    seed=st.integers(0, 2**16),
+)
+def test_invalid_points_are_dropped_exactly_as_a_per_coordinate_mask(
+    *,
+    count,
+    coord,
+    big_endian,
+    padding,
+    colors,
+    bad_fraction,
+    clustered,
+    remove_nans,
+    remove_zeros,
+    seed,
+) -> None:
+    """NaN/inf coordinates, points at (0, 0, 0) or -0.0, sums that overflow or cancel: the kept
+    points, their order, index and colours equal a plain boolean mask over x, y and z."""
+    rng = np.random.default_rng(seed)
+    xyz = rng.normal(size=(count, 3)) * 10
+    n_bad = int(bad_fraction * count)
+    if clustered and n_bad:
+        start = int(rng.integers(0, count - n_bad + 1))
+        bad = np.arange(start, start + n_bad)
+    else:
+        bad = rng.choice(count, n_bad, replace=False)
+    specials = np.array(
+        [[np.nan, 0, 0], [0, np.inf, 1], [0, 0, 0], [-0.0, 0, -0.0], [1, -1, 0], [0, 0, -np.inf]]
+    )
+    xyz[bad] = specials[rng.integers(0, len(specials), bad.size)]
+    big = np.finfo(coord).max / 2
+    xyz[rng.integers(0, count)] = [big, big, big]  # finite, but the sum overflows
+    rgb = rng.integers(0, 2**24, count).astype(np.uint32)
+    msg = array_to_pointcloud2(
+        get_typestore(2),
+        xyz.astype(coord),
+        dtype=coord,
+        big_endian=big_endian,
+        colors=rgb if colors else None,
+        point_step=3 * np.dtype(coord).itemsize + 4 * colors + padding,
+    )
+    cloud = pointcloud2_to_array(
+        msg, dtype=None, remove_nans=remove_nans, remove_zeros=remove_zeros
+    )
+    values = xyz.astype(coord)
+    keep = np.ones(count, dtype=bool)
+    if remove_nans:
+        keep &= np.isfinite(values).all(axis=1)
+    if remove_zeros:
+        keep &= (values != 0).any(axis=1)
+    np.testing.assert_array_equal(cloud.index, np.flatnonzero(keep))
+    np.testing.assert_array_equal(cloud.xyz, values[keep])
+    assert cloud.xyz.flags.c_contiguous and cloud.xyz.dtype == np.dtype(coord)
+    if colors:
+        np.testing.assert_array_equal(cloud.colors, rgb[keep])
+    else:
+        assert cloud.colors is None

@@ -230,25 +230,26 @@ def structured_to_pointcloud(
             f"{source} has no field {', '.join(missing)} (fields: {', '.join(names) or 'none'})"
         )
     out_dtype = np.dtype(dtype) if dtype is not None else view.dtype["x"].newbyteorder("=")
-    xyz = np.empty((view.shape[0], 3), dtype=out_dtype)
-    for column, name in enumerate(_XYZ):
-        xyz[:, column] = view[name]
+    count = view.shape[0]
+    source_xyz = _packed_xyz(view, out_dtype)
+    if source_xyz is None:  # general layout: convert first, then check the converted values
+        source_xyz = np.empty((count, 3), dtype=out_dtype)
+        for column, name in enumerate(_XYZ):
+            source_xyz[:, column] = view[name]
+    keep = _valid_points(source_xyz, remove_nans, remove_zeros)
+    if keep is None:
+        index = np.arange(count)
+        xyz = source_xyz if source_xyz.flags.owndata else source_xyz.copy()
+    else:
+        index = np.flatnonzero(keep)
+        xyz = _gather_rows(source_xyz, keep, index)
 
-    keep = np.ones(view.shape[0], dtype=bool)
-    # Column by column: numpy reduces over a short last axis (all/any(axis=1)) several times
-    # slower, and take() with the index beats boolean indexing of (N, 3) — 307k points per frame.
-    x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    if remove_nans:
-        keep &= np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
-    if remove_zeros:
-        keep &= (x != 0) | (y != 0) | (z != 0)
-    all_kept = bool(keep.all())
-    index = np.flatnonzero(keep) if not all_kept else np.arange(view.shape[0])
-    if not all_kept:
-        xyz = xyz.take(index, axis=0)
-        view = view.take(index)
+    def column(name: str) -> np.ndarray:
+        # only the fields asked for are gathered, never the whole point records
+        values = view[name]
+        return values if keep is None else values.take(index, axis=0)
 
-    colors, color_sources = _colors(view, names)
+    colors, color_sources = _colors(column, view.dtype, names)
     wanted = (
         fields
         if fields is not None
@@ -260,7 +261,7 @@ def structured_to_pointcloud(
             raise MessageConversionError(
                 f"{source} has no field {name} (fields: {', '.join(names)})"
             )
-        values = view[name]
+        values = column(name)
         extra[name] = np.ascontiguousarray(values, dtype=values.dtype.newbyteorder("="))
     return PointCloud(
         xyz=xyz,
@@ -314,14 +315,86 @@ def read_point_file(
         raise LogReadError(f"{path}: {error}") from None
 
 
-def _colors(view: np.ndarray, names: tuple[str, ...]) -> tuple[np.ndarray | None, tuple[str, ...]]:
+def _packed_xyz(view: np.ndarray, out_dtype: np.dtype) -> np.ndarray | None:
+    """An (N, 3) view of x, y, z when they lie side by side in ``out_dtype`` in a contiguous
+    run of records (the common layout), else None. No copy."""
+    dtype = view.dtype
+    x_type, x_offset = dtype.fields["x"][:2]
+    if x_type != out_dtype or view.ndim != 1 or view.strides[0] != dtype.itemsize:
+        return None
+    size = x_type.itemsize
+    for k, name in enumerate(_XYZ[1:], start=1):
+        field_type, offset = dtype.fields[name][:2]
+        if field_type != x_type or offset != x_offset + k * size:
+            return None
+    return np.lib.stride_tricks.as_strided(
+        view["x"], shape=(view.shape[0], 3), strides=(dtype.itemsize, size), writeable=False
+    )
+
+
+def _gather_rows(source: np.ndarray, keep: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``source[keep]`` for an (N, 3) array, as a new C-contiguous array.
+
+    Invalid points usually come in a few runs (image borders, shadows): the kept stretches
+    between them are then copied as slices, about twice as fast as gathering every row;
+    otherwise take() with the index (itself several times faster than boolean indexing).
+    """
+    dropped = np.flatnonzero(~keep)
+    starts = np.concatenate(([0], dropped + 1))
+    ends = np.concatenate((dropped, [keep.shape[0]]))
+    runs = ends > starts
+    if np.count_nonzero(runs) > max(16, keep.shape[0] // 1000):
+        return source.take(index, axis=0)
+    out = np.empty((index.shape[0], source.shape[1]), dtype=source.dtype)
+    position = 0
+    for start, end in zip(starts[runs].tolist(), ends[runs].tolist(), strict=True):
+        out[position : position + end - start] = source[start:end]
+        position += end - start
+    return out
+
+
+def _valid_points(xyz: np.ndarray, remove_nans: bool, remove_zeros: bool) -> np.ndarray | None:
+    """Mask of the points to keep (finite / not at the origin), None when all are kept.
+
+    One sum per point decides almost all of them: a finite sum means x, y and z are finite, a
+    non-zero sum that the point is not (0, 0, 0). The rare rest (a non-finite or zero sum: NaN
+    points, overflow, x + y + z = 0) is checked coordinate by coordinate.
+    """
+    if not (remove_nans or remove_zeros) or xyz.shape[0] == 0:
+        return None
+    x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    with np.errstate(over="ignore", invalid="ignore"):  # inf + -inf, overflow: rechecked below
+        total = x + y
+        total += z
+    if remove_nans:
+        keep = np.isfinite(total)
+        if remove_zeros:
+            keep &= total != 0
+    else:
+        keep = total != 0
+    unsure = np.flatnonzero(~keep)
+    if unsure.size:
+        ux, uy, uz = x[unsure], y[unsure], z[unsure]
+        exact = np.ones(unsure.size, dtype=bool)
+        if remove_nans:
+            exact &= np.isfinite(ux) & np.isfinite(uy) & np.isfinite(uz)
+        if remove_zeros:
+            exact &= (ux != 0) | (uy != 0) | (uz != 0)
+        keep[unsure] = exact
+        return keep
+    return None
+
+
+def _colors(
+    column: Callable[[str], np.ndarray], dtype: np.dtype, names: tuple[str, ...]
+) -> tuple[np.ndarray | None, tuple[str, ...]]:
     for name in _COLOR_FIELDS:
-        if name in names and view.dtype[name].shape == ():
-            packed = view[name].astype(np.uint32)
+        if name in names and dtype[name].shape == ():
+            packed = column(name).astype(np.uint32)
             return packed & np.uint32(0xFFFFFF), (name,)
     for triple in _CHANNEL_FIELDS:
         if all(c in names for c in triple):
-            channels = [_channel_to_uint8(view[c]) for c in triple]
+            channels = [_channel_to_uint8(column(c)) for c in triple]
             return pack_rgb(np.stack(channels, axis=-1)), triple
     return None, ()
 
