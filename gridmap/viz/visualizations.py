@@ -399,7 +399,9 @@ class VisualizationConfig:
             visualization.visualize(rec, f"{entity_path}/{visualization.name}", grid_map)
 
 
-def make_visualization(name: str, type_name: str, params: Mapping[str, Any] | None = None):
+def make_visualization(
+    name: str, type_name: str, params: Mapping[str, Any] | None = None
+) -> Visualization:
     """One visualization of a grid_map_visualization type; ConfigError naming valid types."""
     cls = VISUALIZATION_TYPES.get(str(type_name))
     if cls is None:
