@@ -88,7 +88,9 @@ class Ref:
         k = fp.shape[0] // 2
         return [(a - k, b - k) for a, b in zip(*np.nonzero(fp), strict=True)]
 
-    def around(self, i: int, j: int, offsets) -> list[tuple[int, int, float]]:
+    def around(
+        self, i: int, j: int, offsets: list[tuple[int, int]]
+    ) -> list[tuple[int, int, float]]:
         out = []
         for di, dj in offsets:
             a, b = i + di, j + dj
@@ -107,29 +109,29 @@ def references(ref: Ref) -> dict[str, Callable[[int, int], object]]:
     )
     light = np.array([-1.0, -1.0, -1.0]) / math.sqrt(3)
 
-    def mean(i, j):
+    def mean(i: int, j: int) -> object:
         v = [x for _, _, x in ref.around(i, j, disk6)]
         return sum(v) / len(v) if v else math.nan
 
-    def extreme(i, j, fn=min):
+    def extreme(i: int, j: int, fn: Callable[..., float] = min) -> object:
         if not math.isfinite(ref.z[i][j]):
             return math.nan
         return fn(x for _, _, x in ref.around(i, j, disk6))
 
-    def median(i, j):
+    def median(i: int, j: int) -> object:
         if math.isfinite(ref.z[i][j]):
             return ref.z[i][j]
         v = sorted(x for _, _, x in ref.around(i, j, window))
         return v[len(v) // 2] if v else math.nan
 
-    def normal_area(i, j):
+    def normal_area(i: int, j: int) -> object:
         if not math.isfinite(ref.z[i][j]):
             return None
         pts = np.array([(-RES * a, -RES * b, x) for a, b, x in ref.around(i, j, disk5)])
         w, v = np.linalg.eigh(np.cov(pts.T, bias=True))
         return v[:, 0] if w[1] > 1e-8 else (0.0, 0.0, 1.0)
 
-    def normal_raster(i, j):
+    def normal_raster(i: int, j: int) -> object:
         if not (0 < i < ref.n0 - 1 and 0 < j < ref.n1 - 1):
             return None
         z = ref.z
@@ -140,7 +142,7 @@ def references(ref: Ref) -> dict[str, Callable[[int, int], object]]:
         s = math.sqrt(sum(c * c for c in v))
         return tuple(c / s for c in v)
 
-    def curvature(i, j):
+    def curvature(i: int, j: int) -> object:
         z = ref.z
         c = z[i][j]
         if not math.isfinite(c):
@@ -151,39 +153,39 @@ def references(ref: Ref) -> dict[str, Callable[[int, int], object]]:
         e = e if math.isfinite(e) else 0.0
         return -2 * (d + e) / RES**2
 
-    def normal_color(i, j):
+    def normal_color(i: int, j: int) -> object:
         nx, ny, nz = (ref.n[k][i][j] for k in range(3))
         return _pack((nx + 1) / 2, (ny + 1) / 2, nz / 2 + 0.5)
 
-    def light_intensity(i, j):
+    def light_intensity(i: int, j: int) -> object:
         nx, ny, nz = (ref.n[k][i][j] for k in range(3))
         s = max(-(nx * light[0] + ny * light[1] + nz * light[2]), 0.0)
         return _pack(s, s, s) if math.isfinite(s) else math.nan
 
-    def color_map(i, j):
+    def color_map(i: int, j: int) -> object:
         v = ref.z[i][j]
         if not math.isfinite(v):
             return math.nan
         f = (min(max(v, -0.3), 0.5) + 0.3) / 0.8
         return _pack(f, 0.5 * f, 1 - f)
 
-    def blend(i, j):
+    def blend(i: int, j: int) -> object:
         b, f = _unpack(ref.c1[i][j]), _unpack(ref.c2[i][j])
         return _pack(
             *(0.5 * x + 0.5 * ((1 - 2 * y) * x * x + 2 * x * y) for x, y in zip(b, f, strict=True))
         )
 
-    def math_expr(i, j):
+    def math_expr(i: int, j: int) -> object:
         nz = ref.n[2][i][j]
         return max(1.0 - math.acos(nz) / 0.4, 0.0) if math.isfinite(nz) else math.nan
 
-    def sliding(i, j):
+    def sliding(i: int, j: int) -> object:
         a0, a1 = max(i - 2, 0), min(i + 2, ref.n0 - 1)
         b0, b1 = max(j - 2, 0), min(j + 2, ref.n1 - 1)
         block = [row[b0 : b1 + 1] for row in ref.z[a0 : a1 + 1]]
         return window_expr.evaluate({"e": np.array(block)})[0, 0]
 
-    def traversability(i, j):
+    def traversability(i: int, j: int) -> object:
         a = normal_area(i, j)
         if a is None:
             return math.nan
@@ -198,14 +200,14 @@ def references(ref: Ref) -> dict[str, Callable[[int, int], object]]:
     ]
     occ = np.array(occupied)
 
-    def sdf(i, j):
+    def sdf(i: int, j: int) -> object:
         return float(np.sqrt(((occ - (-RES * i, -RES * j)) ** 2).sum(axis=1)).min())
 
-    def threshold(i, j):
+    def threshold(i: int, j: int) -> object:
         v = ref.z[i][j]
         return v if v >= 0.0 else math.nan
 
-    def copy(i, j):
+    def copy(i: int, j: int) -> object:
         return ref.z[i][j]
 
     return {
