@@ -102,7 +102,11 @@ def finite_sum_and_count(data: np.ndarray, footprint: np.ndarray) -> tuple[np.nd
 
 def finite_mean(data: np.ndarray, footprint: np.ndarray) -> np.ndarray:
     """Mean of the finite values over ``footprint``; NaN where there is none."""
-    total, count = finite_sum_and_count(data, footprint)
+    return _mean_or_nan(*finite_sum_and_count(data, footprint))
+
+
+def _mean_or_nan(total: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """total / count, NaN where the count is 0."""
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
@@ -200,8 +204,7 @@ def sliding_windows(
         finite = np.isfinite(windows)
         count = finite.sum(axis=(2, 3))
         total = np.where(finite, windows, 0.0).sum(axis=(2, 3), dtype=np.float64)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            fill = np.where(count > 0, total / np.maximum(count, 1), np.nan).astype(data.dtype)
+        fill = _mean_or_nan(total, count).astype(data.dtype)
         filled = np.where(outside_windows[rows, cols], fill[:, :, None, None], windows)
         yield rows, cols, filled
 
