@@ -151,37 +151,65 @@ class ElevationMapper:
         """Flat buffer cell index and inside mask of map-frame x, y (float32 arrays).
 
         Gives exactly the core's result (``GridMap.get_indices``): the index is computed in
-        float32 and recomputed with the core's float64 arithmetic for the few points that lie
-        within float32 rounding of a cell edge.
+        float32 (whole cell numbers stay exact in float32 up to 2^24 cells) and recomputed with
+        the core's float64 arithmetic for the few points that lie within float32 rounding of a
+        cell edge. Points outside the map get an arbitrary index (and ``inside`` False).
         """
         m = self._raw
         r = m.resolution
         n0, n1 = (int(v) for v in m.size)
         s0, s1 = (int(v) for v in m.start_index)
-        inside = np.ones(len(x), dtype=bool)
-        out = []
+        axes = (
+            (x, float(m.length[0]), float(m.position[0]), n0, s0),
+            (y, float(m.length[1]), float(m.position[1]), n1, s1),
+        )
+        floors, unsure, inside = [], None, None
+        for coord, length, centre, n, s in axes:
+            top = centre + 0.5 * length
+            # float32 error of f = (top − p)/r in cells, for points within a cell of the map
+            tol = (abs(top) / r + n + 2) * 2.5e-7 + 1e-4
+            if tol >= 0.05 or n0 * n1 >= 2**24:
+                return self._cell_indices_exact(x, y)
+            f = np.multiply(coord, np.float32(-1.0 / r))
+            f += np.float32(top / r)
+            fl = np.floor(f)
+            f -= fl  # fractional part
+            f -= np.float32(0.5)
+            np.abs(f, out=f)
+            edge = f > np.float32(0.5 - tol)  # near a cell edge
+            unsure = edge if unsure is None else unsure | edge
+            del f
+            np.fmax(fl, np.float32(-1.0), out=fl)  # finite and castable (NaN → −1: outside)
+            np.fmin(fl, np.float32(n), out=fl)
+            ok = fl >= np.float32(0.0)
+            ok &= fl < np.float32(n)
+            inside = ok if inside is None else inside & ok
+            if s:  # circular buffer: (i + s) mod n for the inside cells
+                fl += np.float32(s)
+                fl -= np.float32(n) * (fl >= np.float32(n))
+            floors.append(fl)
+        flat_f = floors[0]
+        flat_f *= np.float32(n1)
+        flat_f += floors[1]
+        flat = flat_f.astype(np.int64)
+        which = np.flatnonzero(unsure)
+        if len(which):
+            flat[which], inside[which] = self._cell_indices_exact(x[which], y[which])
+        return flat, inside
+
+    def _cell_indices_exact(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``_cell_indices`` with the core's float64 arithmetic for every point."""
+        m = self._raw
+        r = m.resolution
+        n0, n1 = (int(v) for v in m.size)
+        s0, s1 = (int(v) for v in m.start_index)
+        out, inside = [], None
         for coord, length, centre, n, s in (
             (x, m.length[0], m.position[0], n0, s0),
             (y, m.length[1], m.position[1], n1, s1),
         ):
-            top = centre + 0.5 * length
-            # float32 error of f = (top − p)/r in cells, for points within a cell of the map
-            tol = (abs(top) / r + n + 2) * 2.5e-7 + 1e-4
-            if tol < 0.05:
-                f = np.float32(top) - coord
-                f *= np.float32(1.0 / r)
-                fl = np.floor(f)
-                f -= fl  # fractional part
-                f -= np.float32(0.5)
-                unsure = np.abs(f) > np.float32(0.5 - tol)  # near a cell edge, or NaN-free
-                idx = fl.astype(np.int64)
-                ok = idx.view(np.uint64) < n  # 0 <= idx < n
-                if unsure.any():
-                    which = np.flatnonzero(unsure)
-                    idx[which], ok[which] = _exact_index(coord[which], length, centre, r, n)
-            else:
-                idx, ok = _exact_index(coord, length, centre, r, n)
-            inside &= ok
+            idx, ok = _exact_index(coord, length, centre, r, n)
+            inside = ok if inside is None else inside & ok
             if s:
                 idx += s
                 idx[idx >= n] -= n

@@ -63,7 +63,21 @@ class CellMeasurements:
     z: np.ndarray  # inverse-variance mean of the highest cluster
     variance: np.ndarray  # 1 / Σ 1/σ²
     lowest: np.ndarray  # min z + 3σ over the used points
-    used: np.ndarray  # points used per cell
+    keep: np.ndarray | None  # per point: used (in the highest surface); None: all are
+
+    def points_used(self, cells: np.ndarray, took: np.ndarray, n_cells: int) -> int:
+        """Number of used points (of the cloud's ``cells``) in the cells where ``took``."""
+        if took.all():  # every touched cell: all used points except those outside the map
+            outside = cells == n_cells
+            if self.keep is None:
+                return len(cells) - int(np.count_nonzero(outside))
+            return int(np.count_nonzero(self.keep)) - int(np.count_nonzero(self.keep[outside]))
+        mask = np.zeros(n_cells + 1, dtype=bool)
+        mask[self.cells[took]] = True
+        sel = mask[cells]
+        if self.keep is not None:
+            sel &= self.keep
+        return int(np.count_nonzero(sel))
 
 
 def cell_measurements(
@@ -120,8 +134,9 @@ def cell_measurements(
         has = n_exact > 0
         meas_z[has] = z_exact[has] / n_exact[has]
         meas_var[has] = 0.0
-    count = np.bincount(cells if all_kept else cells[keep], minlength=size)[touched]
-    return CellMeasurements(touched, meas_z, meas_var, lowest[touched].astype(np.float64), count)
+    return CellMeasurements(
+        touched, meas_z, meas_var, lowest[touched].astype(np.float64), None if all_kept else keep
+    )
 
 
 def measurement_update(
@@ -216,7 +231,7 @@ def measurement_update(
     layers["sensor_y_at_lowest_scan"][lcells] = sensor_position[1]
     layers["sensor_z_at_lowest_scan"][lcells] = sensor_position[2]
 
-    counts.points_used = int(meas.used[took].sum())
+    counts.points_used = meas.points_used(cells, took, n_cells)
     counts.cells = n_groups
     counts.cells_initialized = int(init.sum())
     counts.cells_fused = int(fuse.sum())
