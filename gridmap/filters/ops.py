@@ -64,12 +64,7 @@ def correlate(data: np.ndarray, footprint: np.ndarray) -> np.ndarray:
     data = np.asarray(data, dtype=np.float64)
     runs = _row_runs(np.asarray(footprint, dtype=bool))
     if runs is None:
-        import cv2
-
-        kernel = np.ascontiguousarray(footprint, dtype=np.float64)
-        return cv2.filter2D(
-            np.ascontiguousarray(data), cv2.CV_64F, kernel, borderType=cv2.BORDER_CONSTANT
-        )
+        return _weighted(data, footprint)
     n0, n1 = data.shape
     m1 = footprint.shape[1] // 2
     prefix = _row_prefix(data, m1)
@@ -388,6 +383,7 @@ def _height_moments(z: np.ndarray, footprint: np.ndarray) -> list[np.ndarray]:
 
 
 def _weighted(data: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """Σ kernel · data around every cell (float64 correlation, zero outside the map)."""
     import cv2
 
     return cv2.filter2D(
