@@ -118,22 +118,31 @@ def _same_size(a: np.ndarray, b: np.ndarray, op: str) -> None:
         )
 
 
+#: Element-wise operators (a scalar side combines with every element).
+_ELEMENTWISE: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    "+": np.add,
+    ".+": np.add,
+    "-": np.subtract,
+    ".-": np.subtract,
+    ".*": np.multiply,
+    "./": np.divide,
+    ".^": np.power,
+}
+_COMPARE: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    "<": np.less,
+    "<=": np.less_equal,
+    ">": np.greater,
+    ">=": np.greater_equal,
+    "==": np.equal,
+    "!=": np.not_equal,
+    "~=": np.not_equal,
+}
+
+
 def _binary(op: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    if op in ("+", ".+"):
+    if op in _ELEMENTWISE:
         _same_size(a, b, op)
-        return a + b
-    if op in ("-", ".-"):
-        _same_size(a, b, op)
-        return a - b
-    if op == ".*":
-        _same_size(a, b, op)
-        return a * b
-    if op == "./":
-        _same_size(a, b, op)
-        return a / b
-    if op == ".^":
-        _same_size(a, b, op)
-        return np.power(a, b)
+        return _ELEMENTWISE[op](a, b)
     if op == "*":
         if _is_scalar(a) or _is_scalar(b):
             return a * b
@@ -156,17 +165,8 @@ def _binary(op: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
                 raise ExpressionError("a matrix power needs a non-negative integer exponent")
             return np.linalg.matrix_power(a, int(exponent))
         raise ExpressionError(f"'^' of a {_shape(a)} matrix is not defined; use .^ element-wise")
-    compare = {
-        "<": np.less,
-        "<=": np.less_equal,
-        ">": np.greater,
-        ">=": np.greater_equal,
-        "==": np.equal,
-        "!=": np.not_equal,
-        "~=": np.not_equal,
-    }[op]
     _same_size(a, b, op)
-    return compare(a, b).astype(np.result_type(a, b))
+    return _COMPARE[op](a, b).astype(np.result_type(a, b))
 
 
 # -----------------------------------------------------------------------------------------
@@ -267,26 +267,22 @@ def _round_half_away(v: np.ndarray) -> np.ndarray:
     return np.sign(v) * np.floor(np.abs(v) + 0.5)
 
 
-def _elementwise(fn: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
-    return fn
-
-
 FUNCTIONS: dict[str, tuple[int, int, Callable[..., np.ndarray]]] = {
     # name: (min args, max args, implementation)
-    "abs": (1, 1, _elementwise(np.abs)),
-    "sqrt": (1, 1, _elementwise(np.sqrt)),
-    "square": (1, 1, _elementwise(np.square)),
-    "exp": (1, 1, _elementwise(np.exp)),
-    "log": (1, 1, _elementwise(np.log)),
-    "log10": (1, 1, _elementwise(np.log10)),
-    "sin": (1, 1, _elementwise(np.sin)),
-    "cos": (1, 1, _elementwise(np.cos)),
-    "tan": (1, 1, _elementwise(np.tan)),
-    "asin": (1, 1, _elementwise(np.arcsin)),
-    "acos": (1, 1, _elementwise(np.arccos)),
-    "atan": (1, 1, _elementwise(np.arctan)),
-    "ceil": (1, 1, _elementwise(np.ceil)),
-    "floor": (1, 1, _elementwise(np.floor)),
+    "abs": (1, 1, np.abs),
+    "sqrt": (1, 1, np.sqrt),
+    "square": (1, 1, np.square),
+    "exp": (1, 1, np.exp),
+    "log": (1, 1, np.log),
+    "log10": (1, 1, np.log10),
+    "sin": (1, 1, np.sin),
+    "cos": (1, 1, np.cos),
+    "tan": (1, 1, np.tan),
+    "asin": (1, 1, np.arcsin),
+    "acos": (1, 1, np.arccos),
+    "atan": (1, 1, np.arctan),
+    "ceil": (1, 1, np.ceil),
+    "floor": (1, 1, np.floor),
     "round": (1, 1, _round_half_away),
     "min": (1, 2, _reducer("min", np.min)),
     "max": (1, 2, _reducer("max", np.max)),
