@@ -135,6 +135,16 @@ def _rotation(yaw, tilt):
     return rz @ rx
 
 
+def _random_transform(rng):
+    """A rigid 4x4 transform: any yaw, a tilt up to 0.3 rad, a shift up to 2 m per axis."""
+    transform = np.eye(4)
+    transform[:3, :3] = _rotation(
+        float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(-0.3, 0.3))
+    )
+    transform[:3, 3] = rng.uniform(-2, 2, 3)
+    return transform
+
+
 def _random_map(rng, layers=("height", "other")):
     m = GridMap(list(layers))
     res = float(rng.choice([0.1, 0.05, 0.2]))
@@ -165,11 +175,7 @@ def _assert_layers_equal(got: GridMap, want: Ref, exact_position=True):
 def test_get_transformed_map(seed):
     rng = np.random.default_rng(seed)
     m = _random_map(rng)
-    transform = np.eye(4)
-    transform[:3, :3] = _rotation(
-        float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(-0.3, 0.3))
-    )
-    transform[:3, 3] = rng.uniform(-2, 2, 3)
+    transform = _random_transform(rng)
     for ratio in (0.0, 0.25):
         want = cpp_transformed(Ref.of(m), transform, "height", ratio)
         got = m.get_transformed_map(transform, "height", "target", ratio)
@@ -184,11 +190,7 @@ def test_get_transformed_map_centre_is_bit_exact():
     for seed in range(6):
         rng = np.random.default_rng(seed)
         m = _random_map(rng)
-        transform = np.eye(4)
-        transform[:3, :3] = _rotation(
-            float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(-0.3, 0.3))
-        )
-        transform[:3, 3] = rng.uniform(-2, 2, 3)
+        transform = _random_transform(rng)
         want = cpp_transformed(Ref.of(m), transform, "height", 0.0)
         got = m.get_transformed_map(transform, "height", "target", 0.0)
         mismatches += tuple(got.position) != want.pos
