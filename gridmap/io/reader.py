@@ -651,7 +651,9 @@ class LogReader:
                 if kind == "ros1":
                     msg = store.deserialize_ros1(data, channel.msgtype)
                 else:
-                    msg = store.deserialize_cdr(data, channel.msgtype)
+                    # rosbags slices off the 4-byte CDR header: on a memoryview that costs no
+                    # copy of the payload (e.g. 3.7 MB per 640×480 PointCloud2)
+                    msg = store.deserialize_cdr(memoryview(data), channel.msgtype)
             except Exception as error:  # a corrupt message: try the next definition, then skip
                 errors.append(_first_line(error))
                 continue
