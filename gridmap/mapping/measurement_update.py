@@ -64,6 +64,7 @@ class CellMeasurements:
     variance: np.ndarray  # 1 / Σ 1/σ²
     lowest: np.ndarray  # min z + 3σ over the used points
     keep: np.ndarray | None  # per point: used (in the highest surface); None: all are
+    below_top: np.ndarray | None = None  # per point: cell's highest z − z (0: a highest point)
 
     def points_used(self, cells: np.ndarray, took: np.ndarray, n_cells: int) -> int:
         """Number of used points (of the cloud's ``cells``) in the cells where ``took``."""
@@ -135,7 +136,12 @@ def cell_measurements(
         meas_z[has] = z_exact[has] / n_exact[has]
         meas_var[has] = 0.0
     return CellMeasurements(
-        touched, meas_z, meas_var, lowest[touched].astype(np.float64), None if all_kept else keep
+        touched,
+        meas_z,
+        meas_var,
+        lowest[touched].astype(np.float64),
+        None if all_kept else keep,
+        drop,
     )
 
 
@@ -221,7 +227,7 @@ def measurement_update(
     layers["horizontal_variance_y"][tcells] = params.min_horizontal_variance
     layers["horizontal_variance_xy"][tcells] = 0.0
     if colors is not None:
-        _colour_of_highest(layers["color"], tcells, cells, z, colors, n_cells=n_cells)
+        _colour_of_highest(layers["color"], tcells, cells, meas.below_top, colors, n_cells=n_cells)
     low0 = layers["lowest_scan_point"][tcells].astype(np.float64)
     cand = meas.lowest[took]
     lower = ~(cand >= low0)  # NaN prior → take the candidate
@@ -245,22 +251,20 @@ def _colour_of_highest(
     color_layer: np.ndarray,
     target: np.ndarray,
     cells: np.ndarray,
-    z: np.ndarray,
+    below_top: np.ndarray,
     colors: np.ndarray,
     *,
     n_cells: int,
 ) -> None:
-    """Give ``target`` cells the colour of their highest point (ties: the larger 0xRRGGBB)."""
-    zf = np.asarray(z, dtype=np.float32)
-    wanted = np.zeros(n_cells + 1, dtype=bool)
-    wanted[target] = True
-    sel = wanted[cells]
-    pc, pz = cells[sel], zf[sel]
-    zmax = np.full(n_cells + 1, -np.inf, dtype=np.float32)
-    np.maximum.at(zmax, pc, pz)
-    top = pz == zmax[pc]
+    """Give ``target`` cells the colour of their highest point (ties: the larger 0xRRGGBB).
+
+    ``below_top``: per point, the height of its cell's highest point minus its own (0 for the
+    highest points, from the cell measurements).
+    """
+    top = np.flatnonzero(below_top == 0.0)
     bits = np.zeros(n_cells + 1, dtype=np.uint32)
-    np.maximum.at(bits, pc[top], np.asarray(colors, dtype=np.float32)[sel][top].view(np.uint32))
+    packed = np.asarray(colors, dtype=np.float32).view(np.uint32)
+    np.maximum.at(bits, cells[top], packed[top])
     color_layer[target] = bits[target].view(np.float32)
 
 
