@@ -64,6 +64,29 @@ def load_config(config: str | Path | None, layers: Sequence[str]) -> Any:
     return loaded
 
 
+def open_recording(name: str, rrd: Path | None, description: str, **layout: Any) -> Any:
+    """The recording of demo ``name`` at ``rrd`` (None: no recording, returns None).
+
+    Its default blueprint is :func:`gridmap.viz.demo_blueprint` of ``world/map`` with
+    ``layout`` (layers, eye, …); ``description`` (Markdown) is logged at ``description``.
+    """
+    if rrd is None:
+        return None
+    from gridmap.viz import demo_blueprint, log_text, new_recording
+
+    rec = new_recording(f"gridmap_demo_{name}", rrd, demo_blueprint("world/map", **layout))
+    log_text(rec, "description", description)
+    return rec
+
+
+def close_recording(rec: Any) -> None:
+    """Finish the demo's recording (nothing when there is none)."""
+    if rec is not None:
+        from gridmap.viz import close_recording as close
+
+        close(rec)
+
+
 def visualize_config(rec: Any, config: Any, entity_path: str, grid_map: Any) -> None:
     """Log the config's visualizations of ``grid_map`` below ``entity_path`` (None: nothing)."""
     if rec is not None and config is not None:

@@ -22,8 +22,10 @@ import numpy as np
 from gridmap.demos._common import (
     DemoResult,
     check_output,
+    close_recording,
     load_config,
     main_for,
+    open_recording,
     visualize_config,
 )
 from gridmap.errors import LogReadError
@@ -81,23 +83,17 @@ def run(
     nx, ny = (int(v) for v in grid_map.size)
     lx, ly = (float(v) for v in grid_map.length)
     result.report(f"Created map with size {lx:f} x {ly:f} m ({nx} x {ny} cells) from {path.name}")
-    if rrd is not None:
-        from gridmap.viz import (
-            close_recording,
-            demo_blueprint,
-            log_grid_map,
-            log_text,
-            new_recording,
-        )
+    span = max(lx, ly)
+    rec = open_recording(
+        "image",
+        rrd,
+        DESCRIPTION,
+        layers=["elevation", "color"],
+        eye=((0.9 * span, 0.7 * span, 0.6 * span), (0.0, 0.0, 0.0)),
+    )
+    if rec is not None:
+        from gridmap.viz import log_grid_map
 
-        span = max(lx, ly)
-        blueprint = demo_blueprint(
-            "world/map",
-            layers=["elevation", "color"],
-            eye=((0.9 * span, 0.7 * span, 0.6 * span), (0.0, 0.0, 0.0)),
-        )
-        rec = new_recording("gridmap_demo_image", rrd, blueprint)
-        log_text(rec, "description", DESCRIPTION)
         # A grey image's colours say nothing the heights do not: colour those by height.
         color_layer = "color" if _is_coloured(grid_map) else "elevation"
         log_grid_map(

@@ -22,7 +22,13 @@ from typing import Any
 import numpy as np
 
 from gridmap import iterators as it
-from gridmap.demos._common import DemoResult, check_output, main_for
+from gridmap.demos._common import (
+    DemoResult,
+    check_output,
+    close_recording,
+    main_for,
+    open_recording,
+)
 from gridmap.grid_map import GridMap
 from gridmap.polygon import Polygon
 
@@ -233,15 +239,17 @@ def run(
     selected = list(iterators if iterators else ITERATOR_NAMES)
     result = DemoResult("iterators", rrd=rrd)
     grid_map = make_map()
-    rec = None
-    if rrd is not None:
-        from gridmap.viz import demo_blueprint, log_grid_map, log_text, new_recording
+    rec = open_recording(
+        "iterators",
+        rrd,
+        DESCRIPTION,
+        layers=["type"],
+        timeline=TIMELINE,
+        eye=((1.0, 0.8, 1.3), (0, 0, 0)),
+    )
+    if rec is not None:
+        from gridmap.viz import log_grid_map
 
-        blueprint = demo_blueprint(
-            "world/map", layers=["type"], timeline=TIMELINE, eye=((1.0, 0.8, 1.3), (0, 0, 0))
-        )
-        rec = new_recording("gridmap_demo_iterators", rrd, blueprint)
-        log_text(rec, "description", DESCRIPTION)
         log_grid_map(rec, "world/map", grid_map, "type", mesh=False, images=False)
     recorder = _Recorder(rec, grid_map)
     stride = max(1, int(cells_per_frame))
@@ -261,10 +269,7 @@ def run(
                 recorder.frame(order, value_range, index)
         result.figures[name] = [float(len(indices))]
         result.report(f"{name} iterator: {len(indices)} cells")
-    if rec is not None:
-        from gridmap.viz import close_recording
-
-        close_recording(rec)
+    close_recording(rec)
     result.grid_map = grid_map
     return result
 

@@ -24,8 +24,10 @@ from gridmap.demos._common import (
     SIM_TIMELINE,
     DemoResult,
     check_output,
+    close_recording,
     load_config,
     main_for,
+    open_recording,
     visualize_config,
 )
 from gridmap.errors import ConfigError
@@ -100,18 +102,14 @@ def run(
     result = DemoResult("move", rrd=rrd)
     initial = make_map()
     result.report(size_line(initial))
-    rec = None
-    if rrd is not None:
-        from gridmap.viz import demo_blueprint, log_text, new_recording
-
-        blueprint = demo_blueprint(
-            "world/map",
-            layers=["layer"],
-            eye=((0.9, 0.7, 0.8), (0.0, 0.0, 0.0)),
-            extra_2d=["buffer"],
-        )
-        rec = new_recording("gridmap_demo_move", rrd, blueprint)
-        log_text(rec, "description", DESCRIPTION)
+    rec = open_recording(
+        "move",
+        rrd,
+        DESCRIPTION,
+        layers=["layer"],
+        eye=((0.9, 0.7, 0.8), (0.0, 0.0, 0.0)),
+        extra_2d=["buffer"],
+    )
     n_frames = max(1, round(duration * rate))
     offset = 0.0
     for method in methods:
@@ -138,10 +136,7 @@ def run(
             f"{int(result.figures[f'{method}_nan_cells'][0])} empty cells"
         )
         result.grid_map = grid_map
-    if rec is not None:
-        from gridmap.viz import close_recording
-
-        close_recording(rec)
+    close_recording(rec)
     return result
 
 

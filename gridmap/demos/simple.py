@@ -23,8 +23,10 @@ from gridmap.demos._common import (
     SIM_TIMELINE,
     DemoResult,
     check_output,
+    close_recording,
     load_config,
     main_for,
+    open_recording,
     visualize_config,
 )
 from gridmap.grid_map import GridMap
@@ -84,15 +86,9 @@ def run(
     grid_map = make_map()
     result.report(size_line(grid_map))
     x, y = grid_map.cell_positions()
-    rec = None
-    if rrd is not None:
-        from gridmap.viz import demo_blueprint, log_text, new_recording
-
-        blueprint = demo_blueprint(
-            "world/map", layers=["elevation"], eye=((1.6, 1.2, 0.9), (0.0, 0.0, -0.1))
-        )
-        rec = new_recording("gridmap_demo_simple", rrd, blueprint)
-        log_text(rec, "description", DESCRIPTION)
+    rec = open_recording(
+        "simple", rrd, DESCRIPTION, layers=["elevation"], eye=((1.6, 1.2, 0.9), (0.0, 0.0, -0.1))
+    )
     n_frames = max(1, round(duration * rate))
     for frame in range(n_frames):
         t = frame / rate
@@ -104,10 +100,7 @@ def run(
             set_time(rec, grid_map.timestamp, SIM_TIMELINE, kind="duration")
             log_grid_map(rec, "world/map", grid_map, value_range=VALUE_RANGE)
             visualize_config(rec, visualizations, "world/map", grid_map)
-    if rec is not None:
-        from gridmap.viz import close_recording
-
-        close_recording(rec)
+    close_recording(rec)
     result.report(f"{n_frames} updates at {rate:g} Hz over {n_frames / rate:g} s simulated time")
     result.grid_map = grid_map
     return result

@@ -33,8 +33,10 @@ from gridmap.demos._common import (
     SIM_TIMELINE,
     DemoResult,
     check_output,
+    close_recording,
     load_config,
     main_for,
+    open_recording,
     visualize_config,
 )
 from gridmap.demos.simple import VALUE_RANGE, elevation
@@ -207,18 +209,17 @@ def run(
     grid_map = make_map()
     rng = np.random.default_rng(seed)
     layers = ["elevation_noisy", "elevation_filtered", "error"]
-    rec = None
-    if rrd is not None:
-        from gridmap.viz import demo_blueprint, log_series_style, log_text, new_recording
+    rec = open_recording(
+        "tutorial",
+        rrd,
+        DESCRIPTION,
+        layers=layers,
+        stats_path="stats",
+        eye=((1.6, 1.3, 0.9), (0.0, -0.1, -0.1)),
+    )
+    if rec is not None:
+        from gridmap.viz import log_series_style
 
-        blueprint = demo_blueprint(
-            "world/map",
-            layers=layers,
-            stats_path="stats",
-            eye=((1.6, 1.3, 0.9), (0.0, -0.1, -0.1)),
-        )
-        rec = new_recording("gridmap_demo_tutorial", rrd, blueprint)
-        log_text(rec, "description", DESCRIPTION)
         log_series_style(rec, "stats/rmse_noisy", (230, 80, 60), "RMSE noisy (m)")
         log_series_style(rec, "stats/rmse_filtered", (80, 200, 120), "RMSE filtered (m)")
     from gridmap.viz.visualizations import make_visualization
@@ -252,10 +253,7 @@ def run(
             normals.visualize(rec, "world/map/surface_normals", grid_map)
             visualize_config(rec, visualizations, "world/map", grid_map)
             log_scalars(rec, {k: figures[k] for k in ("rmse_noisy", "rmse_filtered")})
-    if rec is not None:
-        from gridmap.viz import close_recording
-
-        close_recording(rec)
+    close_recording(rec)
     noisy, filtered = result.figures["rmse_noisy"][-1], result.figures["rmse_filtered"][-1]
     result.report(
         f"RMSE over the filtered region: noisy {noisy:.4f} m (outliers left out), "
