@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -225,34 +226,22 @@ def run(
     from gridmap.viz.visualizations import make_visualization
 
     normals = make_visualization("surface_normals", "vectors", SURFACE_NORMALS)
-    for name in ("rmse_noisy", "rmse_filtered"):
+    rmse_names = ("rmse_noisy", "rmse_filtered")
+    for name in rmse_names:
         result.figures[name] = []
     for k in range(max(1, steps)):
         t = k / rate
         grid_map.timestamp = round(t * 1e9)
         figures = step(grid_map, t, rng, smoother)
-        result.figures["rmse_noisy"].append(figures["rmse_noisy"])
-        result.figures["rmse_filtered"].append(figures["rmse_filtered"])
+        for name in rmse_names:
+            result.figures[name].append(figures[name])
         if rec is not None:
-            from gridmap.viz import log_grid_map, log_scalars, set_time
+            from gridmap.viz import log_scalars
 
-            set_time(rec, grid_map.timestamp, SIM_TIMELINE, kind="duration")
-            log_grid_map(
-                rec,
-                "world/map",
-                grid_map,
-                height_layer="elevation_filtered",
-                value_range=VALUE_RANGE,
-                layers=layers,
-                layer_ranges={
-                    "elevation_noisy": VALUE_RANGE,
-                    "elevation_filtered": VALUE_RANGE,
-                    "error": (0.0, 0.02),
-                },
-            )
+            _log_map(rec, grid_map, layers)
             normals.visualize(rec, "world/map/surface_normals", grid_map)
             visualize_config(rec, visualizations, "world/map", grid_map)
-            log_scalars(rec, {k: figures[k] for k in ("rmse_noisy", "rmse_filtered")})
+            log_scalars(rec, {name: figures[name] for name in rmse_names})
     close_recording(rec)
     noisy, filtered = result.figures["rmse_noisy"][-1], result.figures["rmse_filtered"][-1]
     result.report(
@@ -261,6 +250,26 @@ def run(
     )
     result.grid_map = grid_map
     return result
+
+
+def _log_map(rec: Any, grid_map: GridMap, layers: list[str]) -> None:
+    """Log the map at its time: a mesh of the filtered elevation and ``layers`` as images."""
+    from gridmap.viz import log_grid_map, set_time
+
+    set_time(rec, grid_map.timestamp, SIM_TIMELINE, kind="duration")
+    log_grid_map(
+        rec,
+        "world/map",
+        grid_map,
+        height_layer="elevation_filtered",
+        value_range=VALUE_RANGE,
+        layers=layers,
+        layer_ranges={
+            "elevation_noisy": VALUE_RANGE,
+            "elevation_filtered": VALUE_RANGE,
+            "error": (0.0, 0.02),
+        },
+    )
 
 
 def _arguments(parser: argparse.ArgumentParser) -> None:
