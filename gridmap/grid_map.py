@@ -66,6 +66,14 @@ def _finite_position(position: Any) -> tuple[float, float]:
     return px, py
 
 
+def _last_of_groups(sort: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The last entry of ``sort`` (an argsort with ``keys`` as primary key) for each key."""
+    sorted_keys = keys[sort]
+    last = np.ones(sort.size, dtype=bool)
+    last[:-1] = sorted_keys[1:] != sorted_keys[:-1]
+    return sort[last]
+
+
 def _round_half_away(value: float) -> int:
     """C's round(): halves go away from zero (Python's round() goes to even)."""
     magnitude = abs(value)
@@ -758,20 +766,7 @@ class GridMap:
         if not isinstance(new_frame_id, str):
             raise ValueError(f"new_frame_id must be a string, got {new_frame_id!r}")
         rot, trans = t[:3, :3], t[:3, 3]
-        (px, py), (lx, ly) = self._position, self._length
-        hx, hy = lx * 0.5, ly * 0.5
-        corners = np.array(
-            [
-                (px + hx, py + hy, 0.0),
-                (px + hx, py - hy, 0.0),
-                (px - hx, py + hy, 0.0),
-                (px - hx, py - hy, 0.0),
-            ]
-        )
-        edges = _rigid(rot, trans, corners[:, 0], corners[:, 1], corners[:, 2])
-        centre = ((edges[0] + edges[1]) + edges[2]) + edges[3]  # grid_map's order
-        centre = centre * 0.25
-        half = np.abs(edges - centre).max(axis=0)
+        centre, half = self._transformed_extent(rot, trans)
         out = self._empty_like_meta(frame_id=new_frame_id)
         out._reset_storage(list(self._data))
         out.set_geometry((2.0 * half[0], 2.0 * half[1]), self._resolution, centre[:2])
@@ -795,17 +790,30 @@ class GridMap:
         tz = pts[order, 2].astype(np.float32)
         target = new_idx[order, 0] * out._size[1] + new_idx[order, 1]
         # Winner per target: highest z (compared as stored, float32), then the latest sample.
-        sort = np.lexsort((order, tz, target))
-        target_sorted = target[sort]
-        last = np.ones(sort.size, dtype=bool)
-        last[:-1] = target_sorted[1:] != target_sorted[:-1]
-        win = sort[last]
+        win = _last_of_groups(np.lexsort((order, tz, target)), target)
         win_targets = target[win]
         src = (ii[order[win]], jj[order[win]])
         for name, arr in out._data.items():
             flat = arr.reshape(-1)
             flat[win_targets] = tz[win] if name == height_layer else self._data[name][src]
         return out
+
+    def _transformed_extent(self, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Centre (3,) and half extent (3,) of the map's four corners after R·p + t."""
+        (px, py), (lx, ly) = self._position, self._length
+        hx, hy = lx * 0.5, ly * 0.5
+        corners = np.array(
+            [
+                (px + hx, py + hy, 0.0),
+                (px + hx, py - hy, 0.0),
+                (px - hx, py + hy, 0.0),
+                (px - hx, py - hy, 0.0),
+            ]
+        )
+        edges = _rigid(rot, trans, corners[:, 0], corners[:, 1], corners[:, 2])
+        centre = ((edges[0] + edges[1]) + edges[2]) + edges[3]  # grid_map's order
+        centre = centre * 0.25
+        return centre, np.abs(edges - centre).max(axis=0)
 
     # ---------------------------------------------------------------------------------------
     # clearing and copying
