@@ -527,6 +527,18 @@ def _window_ref(z: np.ndarray, i: int, j: int, k: int, mode: str):
     return window
 
 
+def _per_window_ref(z, expression, k, mode):
+    """The expression evaluated window by window with the plain reference windows."""
+    single = Expression(expression)
+    expected = np.full(z.shape, np.nan)
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            window = _window_ref(z, i, j, k, mode)
+            if window is not None:
+                expected[i, j] = single.evaluate({"e": window})[0, 0]
+    return expected
+
+
 @moved_or_not
 @pytest.mark.parametrize("mode", ["inside", "crop", "empty", "mean"])
 @pytest.mark.parametrize(
@@ -551,14 +563,7 @@ def test_sliding_window_matches_per_window_loop(moved, mode, expression):
         edge_handling=mode,
         compute_empty_cells=True,
     )
-    z = m.get_unwrapped("e").astype(float)
-    single = Expression(expression)
-    expected = np.full(z.shape, np.nan)
-    for i in range(z.shape[0]):
-        for j in range(z.shape[1]):
-            window = _window_ref(z, i, j, 3, mode)
-            if window is not None:
-                expected[i, j] = single.evaluate({"e": window})[0, 0]
+    expected = _per_window_ref(m.get_unwrapped("e").astype(float), expression, 3, mode)
     assert_layer(out.get_unwrapped("o"), expected, atol=1e-5)
 
 
@@ -725,12 +730,6 @@ def test_sliding_window_5x5_matches_per_window_loop(moved, mode):
         window_length=0.45,
         edge_handling=mode,
     )
-    z = m.get_unwrapped("e").astype(float)
-    single = Expression(expression)
-    expected = np.full(z.shape, np.nan)
-    for i in range(z.shape[0]):
-        for j in range(z.shape[1]):
-            window = _window_ref(z, i, j, 5, mode)  # round(0.45 / 0.1) = 4 -> 5 cells
-            if window is not None:
-                expected[i, j] = single.evaluate({"e": window})[0, 0]
+    # round(0.45 / 0.1) = 4 -> 5 cells
+    expected = _per_window_ref(m.get_unwrapped("e").astype(float), expression, 5, mode)
     assert_layer(out.get_unwrapped("o"), expected, atol=1e-5)
