@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import rerun as rr
 import rerun.blueprint as rrb
+
+from gridmap.viz.rerun_logging import layer_entity
 
 _BACKGROUND = (26, 28, 33)
 
@@ -40,7 +41,7 @@ def layer_views(map_path: str, layers: Sequence[str]) -> list[rrb.Spatial2DView]
     """One top-down 2-D view per layer image under ``{map_path}/layers``."""
     return [
         rrb.Spatial2DView(
-            origin=f"{map_path}/layers/{rr.escape_entity_path_part(layer)}",
+            origin=layer_entity(map_path, layer),
             name=layer,
             background=_BACKGROUND,
         )
