@@ -186,6 +186,13 @@ def _size_pair(value: Any, name: str = "buffer_size") -> tuple[int, int]:
     return n0, n1
 
 
+def _positive_size(value: Any) -> int:
+    n = operator.index(value)
+    if n <= 0:
+        raise ValueError(f"buffer_size must be positive, got {value!r}")
+    return n
+
+
 def _int_array(values: Any, name: str = "index") -> np.ndarray:
     arr = np.asarray(values)
     if not np.issubdtype(arr.dtype, np.integer):
@@ -407,16 +414,10 @@ def wrap_index_to_range(index: Any, buffer_size: Any) -> Any:
     if np.ndim(index) == 2 or (np.ndim(index) == 1 and np.ndim(buffer_size) == 0):
         idx = _int_points(index, "index") if np.ndim(index) == 2 else _int_array(index)
         if np.ndim(index) == 1:
-            n = operator.index(buffer_size)
-            if n <= 0:
-                raise ValueError(f"buffer_size must be positive, got {buffer_size!r}")
-            return np.mod(idx, n)
+            return np.mod(idx, _positive_size(buffer_size))
         return np.mod(idx, np.array(_size_pair(buffer_size)))
     if isinstance(buffer_size, (int, np.integer)):
-        n = operator.index(buffer_size)
-        if n <= 0:
-            raise ValueError(f"buffer_size must be positive, got {buffer_size!r}")
-        return operator.index(index) % n
+        return operator.index(index) % _positive_size(buffer_size)
     i, j = _int_pair(index, "index")
     n0, n1 = _size_pair(buffer_size)
     return _index_array(i % n0, j % n1)
