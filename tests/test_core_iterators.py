@@ -65,6 +65,13 @@ def check_consistent(iterator, m: GridMap) -> None:
     assert all(mask[c] for c in first)
 
 
+def check_region(iterator, m: GridMap, ref: np.ndarray) -> None:
+    """The iterator's cells are the brute-force mask ``ref``, walked in unwrapped row order."""
+    np.testing.assert_array_equal(iterator.mask(), ref)
+    assert list(iterator) == unwrapped_order(m, ref)
+    check_consistent(iterator, m)
+
+
 # ------------------------------------------------------------------------- whole map, submap
 
 
@@ -376,9 +383,7 @@ def test_circle_mask_equals_brute_force(data) -> None:
     ))  # fmt: skip
     it = CircleIterator(m, c, r)
     ref = brute_force_mask(m, lambda p: (p[0] - c[0]) ** 2 + (p[1] - c[1]) ** 2 <= r * r)
-    np.testing.assert_array_equal(it.mask(), ref)
-    assert list(it) == unwrapped_order(m, ref)
-    check_consistent(it, m)
+    check_region(it, m, ref)
 
 
 @regions_settings
@@ -400,9 +405,7 @@ def test_ellipse_mask_equals_brute_force(data) -> None:
         return u * u / a2 + v * v / b2 <= 1.0
 
     ref = brute_force_mask(m, inside)
-    np.testing.assert_array_equal(it.mask(), ref)
-    assert list(it) == unwrapped_order(m, ref)
-    check_consistent(it, m)
+    check_region(it, m, ref)
 
 
 @regions_settings
@@ -416,9 +419,7 @@ def test_polygon_mask_equals_brute_force(data) -> None:
     poly = Polygon(vertices)
     it = PolygonIterator(m, poly)
     ref = brute_force_mask(m, poly.is_inside)
-    np.testing.assert_array_equal(it.mask(), ref)
-    assert list(it) == unwrapped_order(m, ref)
-    check_consistent(it, m)
+    check_region(it, m, ref)
 
 
 @regions_settings
