@@ -16,6 +16,7 @@ from __future__ import annotations
 import heapq
 import logging
 import re
+import struct
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -197,7 +198,12 @@ class _RosbagsSource(_Source):
             yield from self._raw_directory(storages, channels, start, stop)
             return
         connections = [c.native for c in channels]
-        for connection, timestamp, data in self.reader.messages(connections, start, stop):
+        storage = getattr(self.reader, "storage", None)
+        if self.ros_version == 2 and connections and storage is not None:
+            stream = _storage_messages(storage, connections, start, stop)  # a single file
+        else:
+            stream = self.reader.messages(connections, start, stop)
+        for connection, timestamp, data in stream:
             yield timestamp, by_connection[id(connection)], data
 
     def _raw_directory(
@@ -224,7 +230,8 @@ class _RosbagsSource(_Source):
             wanted = [sc for sc in storage.connections if sc.id in mapping]
             if wanted:
                 streams.append(
-                    (t, mapping[sc.id], d) for sc, t, d in storage.messages(wanted, start, stop)
+                    (t, mapping[sc.id], d)
+                    for sc, t, d in _storage_messages(storage, wanted, start, stop)
                 )
         for timestamp, channel, data in heapq.merge(*streams, key=lambda item: item[0]):
             yield timestamp, channel, (decompress(data) if decompress else data)
@@ -234,6 +241,82 @@ class _RosbagsSource(_Source):
             self.reader.close()
         except Exception:  # closing a half-opened reader must not mask the real error
             logger.debug("closing %s failed", self.path, exc_info=True)
+
+
+def _storage_messages(
+    storage: Any, connections: list[Any], start: int | None, stop: int | None
+) -> Iterator[tuple[Any, int, Any]]:
+    """``storage.messages(connections, start, stop)``; for an indexed MCAP storage the same
+    messages, in the same order, but each one a memoryview into its chunk instead of two
+    copies of it (rosbags copies every record out of the chunk and then out of the record)."""
+    from rosbags.rosbag2 import storage_mcap
+
+    chunks = getattr(storage, "chunks", None)
+    if not isinstance(storage, storage_mcap.McapReader) or not chunks or storage.bio is None:
+        yield from storage.messages(connections, start, stop)
+        return
+    channel_map = {connection.id: connection for connection in connections}
+    sources = [
+        _mcap_chunk_messages(
+            chunk,
+            channel_map,
+            chunk.message_start_time if start is None else start,
+            chunk.message_end_time + 1 if stop is None else stop,
+            storage.bio,
+        )
+        for chunk in chunks
+        if (start is None or start < chunk.message_end_time + 1)
+        and (stop is None or chunk.message_start_time < stop)
+        and any(chunk.channel_count.get(cid, 0) for cid in channel_map)
+    ]
+    for timestamp, offset, connection, data in heapq.merge(*sources):
+        if offset:  # not a chunk's start marker
+            yield connection, timestamp, data
+
+
+def _mcap_chunk_messages(
+    chunk: Any, channel_map: dict[int, Any], start: int, stop: int, bio: Any
+) -> Iterator[tuple[int, int, Any, Any]]:
+    """rosbags' ``storage_mcap.msgsrc`` with memoryview records: first a marker at the chunk's
+    start time (so heapq.merge opens chunks only when their time comes), then the chunk's
+    wanted messages sorted by log time."""
+    from rosbags.rosbag2 import storage_mcap as mcap
+
+    yield chunk.message_start_time, 0, None, None
+    bio.seek(chunk.chunk_start_offset + 9 + 24)
+    (crc,) = mcap.deserialize_uint32(mcap.read_exact(bio, 4))
+    bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+    compressed = mcap.read_exact(bio, chunk.compressed_size)
+    raw = memoryview(mcap.decompress(compressed, chunk.compression, chunk.uncompressed_size, crc))
+    end = chunk.uncompressed_size
+    messages = []
+    position = 0
+    while position < end:
+        opcode = raw[position]
+        (size,) = _UINT64.unpack_from(raw, position + 1)
+        body = position + 9
+        if body + size > end:
+            raise mcap.ReaderError(
+                f"Truncated record in the chunk at offset {chunk.chunk_start_offset}."
+            )
+        if opcode == 0x05:  # message: channel id, sequence, log time, publish time, data
+            channel_id, _, log_time, _ = _MESSAGE_HEADER.unpack_from(raw, body)
+            if start <= log_time < stop and channel_id in channel_map:
+                messages.append(
+                    (
+                        log_time,
+                        chunk.chunk_start_offset,
+                        channel_map[channel_id],
+                        raw[body + 22 : body + size],
+                    )
+                )
+        position = body + size
+    messages.sort(key=lambda message: message[0])
+    yield from messages
+
+
+_UINT64 = struct.Struct("<Q")
+_MESSAGE_HEADER = struct.Struct("<HIQQ")
 
 
 class _McapSource(_Source):
