@@ -236,6 +236,12 @@ def _runs_mask(
     return np.repeat(values, counts).reshape(n0, n1)
 
 
+def _storage_order(n0: int, n1: int) -> NDArray[np.intp]:
+    """Every buffer index (N, 2) in storage (column-major, i fastest) order."""
+    linear = np.arange(n0 * n1)
+    return np.column_stack([linear % n0, linear // n0])
+
+
 def _readonly(array: NDArray[Any]) -> NDArray[Any]:
     array.flags.writeable = False
     return array
@@ -369,9 +375,7 @@ class GridMapIterator(_CellIterator):
     """Every cell, in storage (column-major buffer) order, as grid_map's GridMapIterator."""
 
     def _compute_indices(self) -> NDArray[np.intp]:
-        n0, n1 = self._geometry.shape
-        linear = np.arange(n0 * n1)
-        return np.column_stack([linear % n0, linear // n0])
+        return _storage_order(*self._geometry.shape)
 
     def mask(self) -> NDArray[np.bool_]:
         """All True."""
@@ -847,9 +851,7 @@ class SlidingWindowIterator(_CellIterator):
 
     def _compute_indices(self) -> NDArray[np.intp]:
         g = self._geometry
-        n0, n1 = g.shape
-        linear = np.arange(n0 * n1)
-        indices = np.column_stack([linear % n0, linear // n0])
+        indices = _storage_order(*g.shape)
         if self.edge_handling == "inside":
             unwrapped = g.to_unwrapped(indices)
             margin = self.window_margin
