@@ -473,7 +473,10 @@ class ElevationMapper:
         rot_cov = None if cov is None else cov[3:, 3:]
         levers = None
         if rot_cov is not None and np.any(rot_cov[:2, :2]):
-            levers = pts_map.T.astype(np.float64) - base_to_map[:3, 3]
+            # the x and y rows of the levers (J_q has no z part), float64
+            levers = tuple(
+                np.subtract(pts_map[k], base_to_map[k, 3], dtype=np.float64) for k in range(2)
+            )
         variances = point_variances(
             sensor_cfg,
             pts,
@@ -484,12 +487,14 @@ class ElevationMapper:
             pixel_cols=cols,
             image_height=height,
         )
+        del levers, pts  # free them before the update (less memory to fault in per cloud)
         good = np.isfinite(variances) & (variances >= 0)
         timings["variance"] = time.perf_counter() - t0
         if not good.all():
             stats.warnings.append(f"{int((~good).sum())} points with invalid variance dropped")
             variances, col = _select(good, variances, col)
             pts_map = pts_map[:, good]
+        variances = variances.astype(np.float32, copy=False)  # the update's precision
         stats.points_valid_variance = int(pts_map.shape[1])
 
         # measurement update

@@ -155,12 +155,18 @@ def sensor_noise(
         zero = np.zeros(n, dtype=np.float64)
         return zero, zero.copy()
     if cfg.type == "structured_light":
-        z = pts[:, 2]
-        sigma_n = cfg.normal_factor_a + cfg.normal_factor_b * (z - cfg.normal_factor_c) ** 2
+        z = np.array(pts[:, 2], dtype=np.result_type(pts.dtype, np.float32))  # own copy
+        # σ_n = a + b·(z − c)² (+ d·z^e), in place on one temporary
+        sigma_n = np.subtract(z, cfg.normal_factor_c)
+        np.square(sigma_n, out=sigma_n)
+        sigma_n *= cfg.normal_factor_b
+        sigma_n += cfg.normal_factor_a
         if cfg.normal_factor_d != 0.0:
             sigma_n = sigma_n + cfg.normal_factor_d * np.power(z, cfg.normal_factor_e)
-        sigma_l = cfg.lateral_factor * z
-        return sigma_l * sigma_l, sigma_n * sigma_n
+        sigma_l = np.multiply(z, cfg.lateral_factor, out=z)
+        np.square(sigma_l, out=sigma_l)
+        np.square(sigma_n, out=sigma_n)
+        return sigma_l, sigma_n
     if cfg.type == "laser":
         distance = np.sqrt(np.einsum("ij,ij->i", pts, pts, dtype=np.float64))
         sigma_l = cfg.beam_constant + cfg.beam_angle * distance
@@ -200,7 +206,9 @@ def sensor_height_variance(
             gu2 = np.where(norm2 > 0, (pts @ g) ** 2 / norm2, 0.0)
         # Σ_S = σ_l² I + (σ_n² − σ_l²) u uᵀ with u the beam direction
         return var_lateral * float(g @ g) + (var_normal - var_lateral) * gu2
-    return var_lateral * float(g[0] ** 2 + g[1] ** 2) + var_normal * float(g[2] ** 2)
+    out = np.multiply(var_lateral, float(g[0] ** 2 + g[1] ** 2))
+    out += var_normal * float(g[2] ** 2)
+    return out
 
 
 def rotation_jacobian(levers: np.ndarray) -> np.ndarray:
@@ -212,21 +220,39 @@ def rotation_jacobian(levers: np.ndarray) -> np.ndarray:
     return out
 
 
-def rotation_height_variance(levers: np.ndarray, rotation_covariance: np.ndarray) -> np.ndarray:
-    """J_q Σ_q J_qᵀ for each point (Σ_q the 3×3 rotation block of the pose covariance)."""
+def rotation_height_variance(
+    levers: np.ndarray | tuple[np.ndarray, np.ndarray], rotation_covariance: np.ndarray
+) -> np.ndarray:
+    """J_q Σ_q J_qᵀ for each point (Σ_q the 3×3 rotation block of the pose covariance).
+
+    ``levers``: (N, 3) lever arms v in map axes, or the pair of rows (v_x, v_y) — only they
+    enter.
+    """
     s = np.asarray(rotation_covariance, dtype=np.float64)
-    v = np.asarray(levers, dtype=np.float64)
-    vx = v[:, 0]
-    vy = v[:, 1]
-    # only roll/pitch enter: J_q = (v_y, −v_x, 0)
-    return vy * vy * s[0, 0] - 2.0 * vx * vy * s[0, 1] + vx * vx * s[1, 1]
+    if isinstance(levers, tuple):
+        vx, vy = (np.asarray(row, dtype=np.float64) for row in levers[:2])
+    else:
+        v = np.asarray(levers, dtype=np.float64)
+        vx = v[:, 0]
+        vy = v[:, 1]
+    # only roll/pitch enter: J_q = (v_y, −v_x, 0); vy²·s00 − 2·vx·vy·s01 + vx²·s11, in place
+    out = np.multiply(vy, vy)
+    out *= s[0, 0]
+    tmp = np.multiply(vx, 2.0)
+    tmp *= vy
+    tmp *= s[0, 1]
+    out -= tmp
+    np.multiply(vx, vx, out=tmp)
+    tmp *= s[1, 1]
+    out += tmp
+    return out
 
 
 def point_variances(
     cfg: SensorProcessorConfig,
     points_sensor: np.ndarray,
     rotation_sensor_to_map: np.ndarray,
-    levers: np.ndarray,
+    levers: np.ndarray | tuple[np.ndarray, np.ndarray] | None,
     rotation_covariance: np.ndarray | None,
     *,
     pixel_rows: np.ndarray | None = None,
