@@ -303,15 +303,21 @@ class ElevationMapper:
         cfg = self.config
         if self.last_update_stamp is not None and stamp < self.last_update_stamp:
             return  # within time_tolerance: elevation_mapping ignores the motion update
-        x, y = self._raw.cell_positions()
         elevation = self._raw.get("elevation")
+        valid = np.isfinite(elevation) & np.isfinite(self._raw.get("variance"))
+        x, y = self._raw.cell_positions()
+        # increments for the valid cells only (the others are left alone)
         inc = self._motion.update(
-            base_to_map, covariance, stamp, cell_x=x, cell_y=y, elevation=elevation
+            base_to_map,
+            covariance,
+            stamp,
+            cell_x=x[valid],
+            cell_y=y[valid],
+            elevation=elevation[valid],
         )
         if inc is None:
             return
         var_inc, hvx, hvy, hvxy = inc
-        valid = np.isfinite(elevation) & np.isfinite(self._raw.get("variance"))
         for name, delta in (
             ("variance", var_inc),
             ("horizontal_variance_x", hvx),
@@ -319,7 +325,7 @@ class ElevationMapper:
             ("horizontal_variance_xy", hvxy),
         ):
             layer = self._raw.get(name)
-            layer[valid] += delta[valid].astype(np.float32)
+            layer[valid] += delta.astype(np.float32)
         stats.cells_over_max_variance += clean(
             self._flat_layers(),
             cfg.min_variance,
