@@ -127,3 +127,26 @@ def test_msg_paths_idl(tmp_path: Path) -> None:
     msg = store.types["my_msgs/msg/Speed"](value=1.5, samples=np.array([1, 2], np.float32))
     raw = store.serialize_cdr(msg, "my_msgs/msg/Speed")
     assert store.deserialize_cdr(raw, "my_msgs/msg/Speed").value == 1.5
+
+
+def test_ros1_store_ships_tf2_msgs_tfmessage() -> None:
+    """rosbags' Noetic store lacks tf2_msgs/TFMessage; ours has it with ROS's md5sum (the one
+    rosbag records for /tf), and a message survives a ROS 1 round trip."""
+    store = get_typestore(1)
+    assert store.generate_msgdef("tf2_msgs/msg/TFMessage")[1] == "94810edda583a504dfda3829e70d7eec"
+    types = store.types
+    transform = types["geometry_msgs/msg/TransformStamped"](
+        header=make_header(store, 1_500_000_000, "odom", seq=3),
+        child_frame_id="base",
+        transform=types["geometry_msgs/msg/Transform"](
+            translation=types["geometry_msgs/msg/Vector3"](1.0, 2.0, 3.0),
+            rotation=types["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0),
+        ),
+    )
+    raw = store.serialize_ros1(
+        types["tf2_msgs/msg/TFMessage"](transforms=[transform]), "tf2_msgs/msg/TFMessage"
+    )
+    back = store.deserialize_ros1(raw, "tf2_msgs/msg/TFMessage")
+    assert back.transforms[0].child_frame_id == "base"
+    assert time_to_ns(back.transforms[0].header.stamp) == 1_500_000_000
+    assert back.transforms[0].transform.translation.z == 3.0

@@ -1,9 +1,10 @@
 """Type stores with the message definitions gridmap needs registered.
 
-rosbags ships the standard ROS message types; grid_map_msgs and foxglove_msgs are not among them.
-Their definitions ship with this package in ``gridmap/io/msg/ros1`` and ``gridmap/io/msg/ros2``
-(grid_map_msgs/GridMap differs between the two: ROS 1 keeps the header in GridMapInfo, ROS 2 in
-GridMap). Users add more definitions (``--msg-path``) as ``.msg`` or ``.idl`` files or folders.
+rosbags ships the standard ROS message types; grid_map_msgs and foxglove_msgs are not among them,
+nor is tf2_msgs/TFMessage in its ROS 1 Noetic store. Their definitions ship with this package in
+``gridmap/io/msg/ros1`` and ``gridmap/io/msg/ros2`` (grid_map_msgs/GridMap differs between the
+two: ROS 1 keeps the header in GridMapInfo, ROS 2 in GridMap). Users add more definitions
+(``--msg-path``) as ``.msg`` or ``.idl`` files or folders.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ def get_typestore(ros_version: int = 2, msg_paths: Sequence[Path | str] = ()) ->
     """Return a fresh rosbags type store for ``ros_version`` with gridmap's types registered.
 
     The store holds rosbags' standard types for that ROS version, grid_map_msgs (in that
-    version's layout), foxglove_msgs/Grid with PackedElementField and Vector2, and every ``.msg``
+    version's layout), foxglove_msgs/Grid with PackedElementField and Vector2, tf2_msgs/TFMessage
+    (ROS 1; rosbags' ROS 2 store has it), and every ``.msg``
     / ``.idl`` file given in ``msg_paths`` (files or folders searched recursively).
 
     Raises:

@@ -119,17 +119,6 @@ def output_format(path: Path | str, fmt: str | None) -> str:
     return {".bag": "bag", ".db3": "sqlite3"}.get(suffix, "mcap")
 
 
-def _ensure_tf_message(store: Any) -> None:
-    """Register tf2_msgs/TFMessage where rosbags' store lacks it (its ROS 1 Noetic store)."""
-    if "tf2_msgs/msg/TFMessage" in store.fielddefs:
-        return
-    from rosbags.typesys import get_types_from_msg
-
-    store.register(
-        get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage")
-    )
-
-
 def _transform_msg(store: Any, parent: str, child: str, stamp_ns: int, tf: np.ndarray) -> Any:
     from gridmap.io.typestore import make_header
 
@@ -212,8 +201,7 @@ def write_simulated_log(
     max_height = height_field.max_height + 1e-3
     base_to_optical = cfg.base_to_optical()
 
-    store = get_typestore(ros_version)
-    _ensure_tf_message(store)
+    store = get_typestore(ros_version)  # ships tf2_msgs/TFMessage for ROS 1 too
     t0 = int(cfg.start_time_ns)
     n_frames = int(np.floor(cfg.duration * cfg.rate)) + 1
     frame_times = np.arange(n_frames) / cfg.rate
