@@ -567,44 +567,60 @@ class GridMap:
         if r == 0.0:
             raise ValueError("move() needs a geometry: call set_geometry() first")
         cx, cy = self._position
-        k0, k1 = _g._index_shift(px - cx, py - cy, r)
+        # Index shift: cells rounded half away from zero, flipped to buffer order.
+        tx, ty = (px - cx) / r, (py - cy) / r
+        k0 = -int(tx + (0.5 if tx > 0 else -0.5))
+        k1 = -int(ty + (0.5 if ty > 0 else -0.5))
         if k0 == 0 and k1 == 0:
             return []
         regions: list[BufferRegion] = []
-        if k0:
-            self._clear_entering(0, k0, regions)
-        if k1:
-            self._clear_entering(1, k1, regions)
+        blocks = self._blocks  # (layer, i, j): one call clears all layers of a block
         (n0, n1), (s0, s1) = self._size, self._start
+        if k0:
+            if abs(k0) >= n0:
+                self._clear_arrays(blocks)
+                regions.append(_region(0, 0, n0, n1))
+            else:
+                # First buffer row that enters the map, as in grid_map's move.
+                first = (s0 if k0 > 0 else s0 + k0) % n0
+                count = abs(k0)
+                end = first + count
+                if end <= n0:
+                    for block in blocks:
+                        block[:, first:end] = _NAN
+                    regions.append(_region(first, 0, count, n1))
+                else:
+                    for block in blocks:
+                        block[:, first:] = _NAN
+                        block[:, : end - n0] = _NAN
+                    regions.append(_region(first, 0, n0 - first, n1))
+                    regions.append(_region(0, 0, end - n0, n1))
+        if k1:
+            if abs(k1) >= n1:
+                self._clear_arrays(blocks)
+                regions.append(_region(0, 0, n0, n1))
+            else:
+                first = (s1 if k1 > 0 else s1 + k1) % n1
+                count = abs(k1)
+                end = first + count
+                if end <= n1:
+                    for block in blocks:
+                        block[:, :, first:end] = _NAN
+                    regions.append(_region(0, first, n0, count))
+                else:
+                    for block in blocks:
+                        block[:, :, first:] = _NAN
+                        block[:, :, : end - n1] = _NAN
+                    regions.append(_region(0, first, n0, n1 - first))
+                    regions.append(_region(0, 0, n0, end - n1))
         self._start = ((s0 + k0) % n0, (s1 + k1) % n1)
         self._position = (cx + float(-k0) * r, cy + float(-k1) * r)
         return regions
 
-    def _clear_entering(self, axis: int, shift: int, regions: list[BufferRegion]) -> None:
-        """Clear the rows (axis 0) or columns (axis 1) that a shift by ``shift`` cells brings in.
-
-        Appends the cleared regions to ``regions``: one, or two where the run crosses the end
-        of the buffer. Each block (layer, i, j) is cleared with one numpy call per run.
-        """
-        n0, n1 = self._size
-        n = n1 if axis else n0
-        if abs(shift) >= n:
-            for block in self._blocks:
-                block.fill(_NAN)
-            regions.append(_region(0, 0, n0, n1))
-            return
-        # First buffer row/column that enters the map, as in grid_map's move.
-        start = self._start[axis]
-        first = (start if shift > 0 else start + shift) % n
-        end = first + abs(shift)
-        runs = ((first, end),) if end <= n else ((first, n), (0, end - n))
-        for begin, stop in runs:
-            run = slice(begin, stop)
-            cells = (slice(None), slice(None), run) if axis else (slice(None), run)
-            for block in self._blocks:
-                block[cells] = _NAN
-            count = stop - begin
-            regions.append(_region(0, begin, n0, count) if axis else _region(begin, 0, count, n1))
+    @staticmethod
+    def _clear_arrays(blocks: Iterable[np.ndarray]) -> None:
+        for block in blocks:
+            block.fill(_NAN)
 
     # ---------------------------------------------------------------------------------------
     # submaps and combining maps
