@@ -222,7 +222,11 @@ def structured_to_pointcloud(
     Shared by the PointCloud2, PCD and PLY readers; see :func:`pointcloud2_to_array` for the
     arguments. ``source`` names the input in error messages.
     """
-    view = points.reshape(-1)
+    if points.flags.c_contiguous:
+        view = points.reshape(-1)
+    else:  # e.g. every n-th row and column: copy whole records (memcpy), not field by field
+        raw = np.ascontiguousarray(points.view(np.dtype((np.void, points.dtype.itemsize))))
+        view = raw.reshape(-1).view(points.dtype)
     names = view.dtype.names or ()
     missing = [name for name in _XYZ if name not in names]
     if missing:
