@@ -125,6 +125,9 @@ class ElevationMapper:
             min_horizontal_variance=cfg.min_horizontal_variance_value,
             min_variance=cfg.min_variance,
         )
+        # per-cloud work buffers kept between clouds: fresh multi-MB temporaries every cloud
+        # cost page faults (the allocator returns freed memory to the OS between clouds)
+        self._work: dict[str, np.ndarray] = {}
         self.initial_stamp: int | None = None
         self.last_update_stamp: int | None = None
         self.last_visibility_stamp: int | None = None
@@ -147,8 +150,20 @@ class ElevationMapper:
             self.initial_stamp = int(stamp)
         return (int(stamp) - self.initial_stamp) * 1e-9
 
-    def _cell_indices(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _buffer(self, name: str, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+        """A reusable uninitialised work array (valid until the next request of ``name``)."""
+        size = int(np.prod(shape))
+        buf = self._work.get(name)
+        if buf is None or buf.dtype != np.dtype(dtype) or buf.size < size:
+            buf = self._work[name] = np.empty(max(size, 1), dtype=dtype)
+        return buf[:size].reshape(shape)
+
+    def _cell_indices(
+        self, x: np.ndarray, y: np.ndarray, reuse: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Flat buffer cell index and inside mask of map-frame x, y (float32 arrays).
+
+        ``reuse``: the index array is a work buffer of the mapper (valid until the next call).
 
         Gives exactly the core's result (``GridMap.get_indices``): the index is computed in
         float32 (whole cell numbers stay exact in float32 up to 2^24 cells) and recomputed with
@@ -164,21 +179,22 @@ class ElevationMapper:
             (y, float(m.length[1]), float(m.position[1]), n1, s1),
         )
         floors, unsure, inside = [], None, None
-        for coord, length, centre, n, s in axes:
+        buffer = self._buffer if reuse else (lambda _name, shape, dtype: np.empty(shape, dtype))
+        f = buffer("cell_fraction", (len(x),), np.float32)
+        for axis, (coord, length, centre, n, s) in enumerate(axes):
             top = centre + 0.5 * length
             # float32 error of f = (top − p)/r in cells, for points within a cell of the map
             tol = (abs(top) / r + n + 2) * 2.5e-7 + 1e-4
             if tol >= 0.05 or n0 * n1 >= 2**24:
                 return self._cell_indices_exact(x, y)
-            f = np.multiply(coord, np.float32(-1.0 / r))
+            np.multiply(coord, np.float32(-1.0 / r), out=f)
             f += np.float32(top / r)
-            fl = np.floor(f)
+            fl = np.floor(f, out=buffer(f"cell_floor{axis}", (len(x),), np.float32))
             f -= fl  # fractional part
             f -= np.float32(0.5)
             np.abs(f, out=f)
             edge = f > np.float32(0.5 - tol)  # near a cell edge
             unsure = edge if unsure is None else unsure | edge
-            del f
             np.fmax(fl, np.float32(-1.0), out=fl)  # finite and castable (NaN → −1: outside)
             np.fmin(fl, np.float32(n), out=fl)
             ok = fl >= np.float32(0.0)
@@ -191,7 +207,8 @@ class ElevationMapper:
         flat_f = floors[0]
         flat_f *= np.float32(n1)
         flat_f += floors[1]
-        flat = flat_f.astype(np.int64)
+        flat = buffer("cells", (len(x),), np.int64)
+        flat[...] = flat_f
         which = np.flatnonzero(unsure)
         if len(which):
             flat[which], inside[which] = self._cell_indices_exact(x[which], y[which])
@@ -458,7 +475,9 @@ class ElevationMapper:
         # transform to the map frame
         t0 = time.perf_counter()
         sensor_to_map = base_to_map @ sensor_to_base
-        pts_map = _transform_points(pts, sensor_to_map)  # (3, N): x, y, z rows
+        pts_map = _transform_points(  # (3, N): x, y, z rows
+            pts, sensor_to_map, self._buffer("points_map", (3, len(pts)), np.float32)
+        )
         timings["transform"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -505,7 +524,7 @@ class ElevationMapper:
 
         # measurement update
         t0 = time.perf_counter()
-        cells, inside = self._cell_indices(pts_map[0], pts_map[1])
+        cells, inside = self._cell_indices(pts_map[0], pts_map[1], reuse=True)
         stats.points_in_map = int(np.count_nonzero(inside))
         if stats.points_in_map == 0:
             stats.skipped = "no valid points inside the map"
@@ -687,13 +706,16 @@ def _exact_index(
     return idx, ok
 
 
-def _transform_points(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
-    """R·p + t for (N, 3) float32 points, returned as (3, N) rows x, y, z.
+def _transform_points(
+    points: np.ndarray, transform: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
+    """R·p + t for (N, 3) float32 points, returned as (3, N) rows x, y, z (in ``out`` if given).
 
     Avoids BLAS for the 3×3 product: multi-threaded BLAS on a (N, 3) × (3, 3) product is slower
     than plain ufuncs when the cores are busy; contiguous rows keep the later steps fast.
     """
-    out = np.empty((3, len(points)), dtype=np.float32)
+    if out is None:
+        out = np.empty((3, len(points)), dtype=np.float32)
     x, y, z = (np.ascontiguousarray(points[:, k]) for k in range(3))
     tmp = np.empty(len(points), dtype=np.float32)
     for k in range(3):
