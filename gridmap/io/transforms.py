@@ -8,6 +8,7 @@ Quaternions are (x, y, z, w) as in ROS messages. A 4×4 matrix ``T_a_b`` maps po
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -42,6 +43,10 @@ class TransformLookupError(GridMapError, LookupError):
 def quaternion_to_matrix(q: ArrayLike) -> np.ndarray:
     """(x, y, z, w) quaternion(s) → 3×3 rotation matrix (shape (..., 3, 3)); normalizes."""
     q = np.asarray(q, dtype=np.float64)
+    if q.shape == (4,):  # one quaternion (every message): plain floats, ~15× faster
+        return _quaternion_to_matrix_1(*q.tolist())
+    if q.shape == (1, 4):  # one lookup
+        return _quaternion_to_matrix_1(*q[0].tolist())[None]
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm == 0):
         raise ValueError("zero quaternion")
@@ -53,6 +58,20 @@ def quaternion_to_matrix(q: ArrayLike) -> np.ndarray:
             np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
         ],
         axis=-2,
+    )
+
+
+def _quaternion_to_matrix_1(x: float, y: float, z: float, w: float) -> np.ndarray:
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if norm == 0:
+        raise ValueError("zero quaternion")
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
     )
 
 
