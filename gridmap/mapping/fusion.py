@@ -28,6 +28,9 @@ from scipy.special import ndtr
 UNCERTAINTY_FACTOR = 2.486  # sqrt(6.18): 95.45 % for a 2-D normal distribution
 MINIMAL_WEIGHT = float(np.finfo(np.float32).eps) * 2.0
 CHUNK_ELEMENTS = 1_000_000
+# elements per stack in the shifted-window path: small enough to stay in cache and to be
+# recycled by the allocator between blocks (multi-MB temporaries are page-faulted in each time)
+BLOCK_ELEMENTS = 65_536
 
 
 @dataclass
@@ -140,13 +143,12 @@ def fuse_layers(
         return result
     np.copyto(out_c, color, where=centres)
     # boolean masks select in row-major order, the order of np.nonzero
-    sx = hvx[centres].astype(np.float64)
-    sy = hvy[centres].astype(np.float64)
-    sxy = hvxy[centres].astype(np.float64)
+    sx, sy, sxy = hvx[centres], hvy[centres], hvxy[centres]
     sxy[~np.isfinite(sxy)] = 0.0
     uniform = bool(sx.min() == sx.max() and sy.min() == sy.max() and sxy.min() == 0.0 == sxy.max())
     if uniform:  # the common case (e.g. every cell at the minimum): one ellipse for all
         sx, sy, sxy = sx[:1], sy[:1], sxy[:1]
+    sx, sy, sxy = (a.astype(np.float64) for a in (sx, sy, sxy))
     semi_a, semi_b, cos_t, sin_t, sd1, sd2 = _ellipses(sx, sy, sxy, r)
     half_x = np.sqrt((semi_a * cos_t) ** 2 + (semi_b * sin_t) ** 2)
     half_y = np.sqrt((semi_a * sin_t) ** 2 + (semi_b * cos_t) ** 2)
@@ -156,15 +158,25 @@ def fuse_layers(
     # padded copies so that neighbour lookups need no bounds checks (NaN = not valid)
     pad = int(max(kx.max(), ky.max()))
     width = n1 + 2 * pad
-    sd = np.sqrt(np.maximum(variance.astype(np.float64), 0.0))
-    elev = np.where(valid, elevation.astype(np.float64), np.nan)
-    # float32 stacks: the storage precision, half the memory traffic of float64
+    sd = variance.astype(np.float64)
+    np.maximum(sd, 0.0, out=sd)
+    np.sqrt(sd, out=sd)
+    sd *= 2.0
+    elev = elevation.astype(np.float64)
+    elev[~valid] = np.nan
+    # float32 stacks (the storage precision, half the memory traffic of float64), written
+    # straight into the padded grids: mean (0: not valid), μ − 2σ and μ + 2σ (NaN: not valid)
+    shape = (n0 + 2 * pad, n1 + 2 * pad)
+    inner = (slice(pad, pad + n0), slice(pad, pad + n1))
     grids = {
         "valid": np.pad(valid, pad, constant_values=False),
-        "mean": np.pad(np.where(valid, elev, 0.0), pad).astype(np.float32),  # 0: not valid
-        "low": np.pad(elev - 2.0 * sd, pad, constant_values=np.nan).astype(np.float32),
-        "up": np.pad(elev + 2.0 * sd, pad, constant_values=np.nan).astype(np.float32),
+        "mean": np.zeros(shape, dtype=np.float32),
+        "low": np.full(shape, np.nan, dtype=np.float32),
+        "up": np.full(shape, np.nan, dtype=np.float32),
     }
+    np.copyto(grids["mean"][inner], elev, where=valid, casting="same_kind")
+    np.subtract(elev, sd, out=grids["low"][inner], casting="same_kind")
+    np.add(elev, sd, out=grids["up"][inner], casting="same_kind")
     if compute_variance:
         grids["var"] = np.pad(np.where(valid, variance, np.nan), pad, constant_values=np.nan)
         grids["var"] = grids["var"].astype(np.float64)
@@ -218,7 +230,7 @@ def _fuse_uniform(gx, gy, centres, pad, cell, grids, r, result) -> None:  # noqa
     if not inside.all():  # drop offsets outside the ellipse
         keep = inside[:, 0]
         weight, di, dj = weight[keep], di[keep], dj[keep]
-    rows = max(1, CHUNK_ELEMENTS // (len(di) * n1))
+    rows = max(1, BLOCK_ELEMENTS // (len(di) * n1))
     for i0 in range(0, n0, rows):
         i1 = min(n0, i0 + rows)
         mask = centres[i0:i1]
