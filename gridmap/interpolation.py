@@ -168,6 +168,20 @@ class _Scratch:
     origin's row, its +x row, its column and its +y column.
     """
 
+    __slots__ = (
+        "acc",
+        "below",
+        "corner",
+        "edge",
+        "flat_index",
+        "flip",
+        "lower",
+        "offsets",
+        "scratch",
+        "value",
+        "weight",
+    )
+
     def __init__(self, size: int) -> None:
         self.weight = [np.empty(size), np.empty(size)]
         self.flip = [np.empty(size), np.empty(size)]
@@ -181,7 +195,8 @@ class _Scratch:
     def head(self, k: int) -> _Scratch:
         """Views of the first ``k`` entries (for the last, shorter block)."""
         out = object.__new__(_Scratch)
-        for name, value in vars(self).items():
+        for name in self.__slots__:
+            value = getattr(self, name)
             setattr(out, name, [a[:k] for a in value] if isinstance(value, list) else value[:k])
         return out
 
