@@ -1017,9 +1017,11 @@ class Replay:
                                 )
                             )
                         elif message.topic == self.pose_topic:
-                            self._on_pose(message.msg, stamp)
+                            with self._timed("poses"):
+                                self._on_pose(message.msg, stamp)
                         elif message.topic == "/tf":
-                            self.frames.add_tf_message(message.msg, stamp=stamp, strict=False)
+                            with self._timed("poses"):
+                                self.frames.add_tf_message(message.msg, stamp=stamp, strict=False)
                         self._drain(message.log_time)
                 except LogReadError as error:
                     summary.stream_error = str(error)
