@@ -125,6 +125,11 @@ class Visualization:
         raise NotImplementedError
 
 
+def _color_layers(params: Mapping[str, Any]) -> list[str]:
+    """The optional ``color_layer`` parameter as a list of required layers."""
+    return [params["color_layer"]] if params["color_layer"] else []
+
+
 def _color_layer_or(params: Mapping[str, Any], default: str) -> str:
     return params.get("color_layer") or default
 
@@ -166,10 +171,7 @@ class PointCloudVisualization(Visualization):
     parameters: ClassVar = {"layer": (_REQUIRED, (str,)), "flat": (False, (bool,)), **_POINT_EXTRAS}
 
     def required_layers(self) -> list[str]:
-        layers = [self.params["layer"]]
-        if self.params["color_layer"]:
-            layers.append(self.params["color_layer"])
-        return layers
+        return [self.params["layer"], *_color_layers(self.params)]
 
     def visualize(self, rec: rr.RecordingStream, entity_path: str, grid_map: Any) -> None:
         self.check(grid_map)
@@ -187,7 +189,7 @@ class FlatPointCloudVisualization(Visualization):
     parameters: ClassVar = {"height": (0.0, (int, float)), **_POINT_EXTRAS}
 
     def required_layers(self) -> list[str]:
-        return [self.params["color_layer"]] if self.params["color_layer"] else []
+        return _color_layers(self.params)
 
     def visualize(self, rec: rr.RecordingStream, entity_path: str, grid_map: Any) -> None:
         self.check(grid_map)
@@ -348,10 +350,7 @@ class HeightFieldVisualization(Visualization):
     }
 
     def required_layers(self) -> list[str]:
-        layers = [self.params["height_layer"]]
-        if self.params["color_layer"]:
-            layers.append(self.params["color_layer"])
-        return layers
+        return [self.params["height_layer"], *_color_layers(self.params)]
 
     def visualize(self, rec: rr.RecordingStream, entity_path: str, grid_map: Any) -> None:
         self.check(grid_map)
