@@ -244,3 +244,56 @@ def test_bounds_match_the_original_ecdf_on_a_random_map(tail_steps, monkeypatch)
                 up.add(e[k, m] + 2 * sd[k, m], w)
         assert fused.lower_bound[i, j] == pytest.approx(low.quantile(0.01), abs=1e-6)
         assert fused.upper_bound[i, j] == pytest.approx(up.quantile(0.99), abs=1e-6)
+
+
+def _brute_force_bounds(a, r=R):
+    """Per-cell ECDF bounds over the cells inside each cell's own (rotated) ellipse."""
+    from scipy.special import ndtr
+
+    e, var = a["elevation"].astype(np.float64), a["variance"].astype(np.float64)
+    n0, n1 = e.shape
+    lower, upper = np.full((n0, n1), np.nan), np.full((n0, n1), np.nan)
+    for i, j in zip(*np.nonzero(np.isfinite(e)), strict=True):
+        sx, sy, sxy = (float(a[k][i, j]) for k in ("hvx", "hvy", "hvxy"))
+        w_, v_ = np.linalg.eigh(np.array([[sx, sxy], [sxy, sy]]))
+        s1, s2 = math.sqrt(abs(w_[1])), math.sqrt(abs(w_[0]))
+        th = math.atan2(v_[1, 1], v_[0, 1])
+        sa, sb = 2.486 * s1 + r / math.sqrt(2), 2.486 * s2 + r / math.sqrt(2)
+        low, up = _ReferenceECDF(), _ReferenceECDF()
+        for k, m in zip(*np.nonzero(np.isfinite(e)), strict=True):
+            dx, dy = -(k - i) * r, -(m - j) * r
+            u = math.cos(th) * dx + math.sin(th) * dy
+            v = -math.sin(th) * dx + math.cos(th) * dy
+            if (u / sa) ** 2 + (v / sb) ** 2 > 1:
+                continue  # outside the ellipse: not a sample of this cell's distribution
+            p1 = ndtr((abs(u) + r / 2) / s1) - ndtr((abs(u) - r / 2) / s1)
+            p2 = ndtr((abs(v) + r / 2) / s2) - ndtr((abs(v) - r / 2) / s2)
+            w = max(2 * float(np.finfo(np.float32).eps), p1 * p2)
+            low.add(e[k, m] - 2 * math.sqrt(var[k, m]), w)
+            up.add(e[k, m] + 2 * math.sqrt(var[k, m]), w)
+        lower[i, j], upper[i, j] = low.quantile(0.01), up.quantile(0.99)
+    return lower, upper
+
+
+def test_rotated_ellipse_bounds_match_the_original_ecdf():
+    """Per-cell ellipses (as after motion updates): neighbours outside a cell's own ellipse but
+    inside its group's bounding box must not enter that cell's bounds."""
+    rng = np.random.default_rng(8)
+    a = _arrays(n0=12, n1=11)
+    a["elevation"][:] = rng.normal(0, 0.01, (12, 11))
+    a["variance"][:] = rng.uniform(1e-5, 1e-4, (12, 11))
+    a["elevation"][rng.random((12, 11)) < 0.15] = np.nan
+    a["hvx"][:] = rng.uniform(MIN_HV, 4e-4, (12, 11))
+    a["hvy"][:] = rng.uniform(MIN_HV, 4e-4, (12, 11))
+    a["hvxy"][:] = rng.uniform(-0.8, 0.8, (12, 11)) * np.sqrt(a["hvx"] * a["hvy"])
+    fused = _fuse(a)
+    lower, upper = _brute_force_bounds(a)
+    assert np.array_equal(np.isnan(fused.lower_bound), np.isnan(lower))
+    assert np.allclose(fused.lower_bound, lower, atol=1e-7, equal_nan=True)
+    assert np.allclose(fused.upper_bound, upper, atol=1e-7, equal_nan=True)
+    # axis-aligned per-cell ellipses (the separable path) as well
+    a["hvxy"][:] = 0.0
+    fused = _fuse(a)
+    lower, upper = _brute_force_bounds(a)
+    assert np.allclose(fused.lower_bound, lower, atol=1e-7, equal_nan=True)
+    assert np.allclose(fused.upper_bound, upper, atol=1e-7, equal_nan=True)

@@ -352,6 +352,14 @@ def _fuse_stacks(weight, stacks, where, result, shape=None) -> None:
     """
     means = stacks["mean"]  # 0 where not valid
     valid = stacks["valid"]
+    if weight.shape[1] > 1:
+        # per-cell ellipses: a neighbour outside the cell's ellipse (weight 0) is no sample of
+        # its distribution — it must not enter the bounds' ECDF (e.g. as its smallest value)
+        outside = weight == 0.0
+        if outside.any():
+            valid = valid & ~outside
+            for name in ("low", "up"):
+                np.copyto(stacks[name], np.float32(np.nan), where=outside)
     w = np.multiply(valid, weight.astype(np.float32), dtype=np.float32)  # weight or 0
     total = w.sum(axis=0, dtype=np.float64)
     mean = (w * means).sum(axis=0, dtype=np.float64) / total
