@@ -5,10 +5,12 @@ Usage: python benchmarks/replay.py [--duration 10] [--repeats 3] [--cache DIR] [
 ``decimate N`` rows use every N-th row and column of each depth image (``--decimate``).
 
 The log is simulated once and cached (it is large: ~3.7 MB per frame). Each configuration is
-replayed ``repeats`` times; the table shows the median wall time, frames/s, the multiple of real
-time (log seconds per wall second) and each stage's share. The reference rows measured in the
-same run are "read only" (decoding every message of the log, no mapping: the floor any replay
-pays) and real time itself (1×). The target is ≥ 3× real time for the mapping run.
+replayed ``repeats`` times; the table shows the median wall and CPU time (``time.process_time``:
+the machine's cores are shared, so CPU time is the steadier figure), frames/s and the multiple
+of real time (log seconds per second) by each, and each stage's share. The reference rows
+measured in the same run are "read only" (decoding every message of the log, no mapping: the
+floor any replay pays) and real time itself (1×). The target is ≥ 3× real time for the mapping
+run.
 """
 
 from __future__ import annotations
@@ -44,22 +46,25 @@ def make_log(folder: Path, duration: float) -> Path:
     return path
 
 
-def read_only(log: Path) -> tuple[float, int]:
-    """Decode every message of the log (clouds to numpy too): the reading floor."""
+def read_only(log: Path) -> tuple[float, float, int]:
+    """Decode every message of the log (clouds to numpy too): the reading floor.
+
+    Returns (wall seconds, CPU seconds, frames)."""
     from gridmap.io.pointcloud2 import pointcloud2_to_array
     from gridmap.io.reader import open_log
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     frames = 0
     with open_log(log) as reader:
         for message in reader.messages():
             if message.topic == "/camera/depth/points":
                 pointcloud2_to_array(message.msg)
                 frames += 1
-    return time.perf_counter() - t0, frames
+    return time.perf_counter() - t0, time.process_time() - c0, frames
 
 
-def run(log: Path, out: Path, name: str) -> object:
+def run(log: Path, out: Path, name: str) -> tuple[object, float]:
+    """One replay; returns (summary, CPU seconds)."""
     from gridmap.replay import replay
 
     kwargs: dict = {"log": log, "config": CONFIG, "overwrite": True, "fuse_rate": 1.0}
@@ -69,7 +74,9 @@ def run(log: Path, out: Path, name: str) -> object:
         kwargs["rrd"] = out / "replay.rrd"
     if "decimate" in name:
         kwargs["decimate"] = int(name.rsplit(" ", 1)[1])
-    return replay(**kwargs)
+    c0 = time.process_time()
+    summary = replay(**kwargs)
+    return summary, time.process_time() - c0
 
 
 def main() -> None:
@@ -88,32 +95,41 @@ def main() -> None:
     mapper_rows = []
     reads = [read_only(log) for _ in range(args.repeats)]
     read_time = statistics.median(r[0] for r in reads)
-    frames = reads[0][1]
-    rows.append(("read only (reference)", read_time, frames, args.duration, {}))
+    read_cpu = statistics.median(r[1] for r in reads)
+    frames = reads[0][2]
+    rows.append(("read only (reference)", read_time, read_cpu, frames, args.duration, {}))
     configs = ["map only", "map, decimate 2", "map, decimate 4"]
     if args.outputs:
         configs += ["map + bag", "map + rrd", "map + rrd, decimate 4"]
     for name in configs:
-        summaries = [run(log, out, name) for _ in range(args.repeats)]
+        results = [run(log, out, name) for _ in range(args.repeats)]
+        summaries = [r[0] for r in results]
         walls = [s.wall_seconds for s in summaries]
         median = statistics.median(walls)
+        cpu = statistics.median(r[1] for r in results)
         best = summaries[walls.index(median)]
-        rows.append((name, median, best.frames_used, best.log_seconds, best.stage_seconds))
+        rows.append((name, median, cpu, best.frames_used, best.log_seconds, best.stage_seconds))
         mapper_rows.append((name, best.frames_used, best.mapper_seconds))
 
     print(
         f"\nlog: {log.name}, {frames} frames of 307,200 points, {args.duration:g} s; "
         f"median of {args.repeats}"
     )
-    print(f"{'run':24} {'wall [s]':>9} {'frames/s':>9} {'× real time':>12}  stage shares")
-    for name, wall, n, log_seconds, stages in rows:
+    print(
+        f"{'run':24} {'wall [s]':>9} {'frames/s':>9} {'× real time':>12} "
+        f"{'CPU [s]':>8} {'frames/s':>9} {'× real time':>12}  stage shares"
+    )
+    for name, wall, cpu, n, log_seconds, stages in rows:
         total = sum(stages.values()) or 1.0
         shares = ", ".join(
             f"{stage} {100 * secs / total:.0f}%"
             for stage, secs in sorted(stages.items(), key=lambda kv: -kv[1])
             if secs / total >= 0.005
         )
-        print(f"{name:24} {wall:9.2f} {n / wall:9.1f} {log_seconds / wall:12.2f}  {shares}")
+        print(
+            f"{name:24} {wall:9.2f} {n / wall:9.1f} {log_seconds / wall:12.2f} "
+            f"{cpu:8.2f} {n / cpu:9.1f} {log_seconds / cpu:12.2f}  {shares}"
+        )
     print(
         f"{'real time (reference)':24} {args.duration:9.2f} {frames / args.duration:9.1f} "
         f"{1.0:12.2f}"
