@@ -106,29 +106,30 @@ def cell_measurements(
     drop -= zf
     keep = drop <= band
     touched = np.flatnonzero(zmax[:n_cells] > -np.inf)
-    exact = v <= 0.0
-    any_exact = bool(exact.any())
+    any_exact = not float(v.min()) > 0.0
+    exact = v <= 0.0 if any_exact else None
     all_kept = bool(keep.all())
+    rejected = None if all_kept else ~keep
     with np.errstate(divide="ignore"):
         inv = np.float32(1.0) / v  # float32 is plenty for weights; bincount sums in float64
-    if any_exact:
+    if exact is not None:
         inv[exact] = 0.0
-    if not all_kept:
-        inv[~keep] = 0.0
+    if rejected is not None:
+        inv[rejected] = 0.0
     info = np.bincount(cells, inv, minlength=size)
     inv *= zf
     zsum = np.bincount(cells, inv, minlength=size)
-    top = np.sqrt(np.maximum(v, 0.0, dtype=np.float32))
+    top = np.sqrt(v) if exact is None else np.sqrt(np.maximum(v, 0.0, dtype=np.float32))
     top *= 3.0
     top += zf
-    if not all_kept:
-        top[~keep] = np.inf
+    if rejected is not None:
+        top[rejected] = np.inf
     lowest = np.full(size, np.inf, dtype=np.float32)
     np.minimum.at(lowest, cells, top)
     with np.errstate(divide="ignore", invalid="ignore"):
         meas_z = zsum[touched] / info[touched]
         meas_var = 1.0 / info[touched]
-    if any_exact:
+    if exact is not None:
         sel = exact & keep
         n_exact = np.bincount(cells[sel], minlength=size)[touched]
         z_exact = np.bincount(cells[sel], zf[sel], minlength=size)[touched]
