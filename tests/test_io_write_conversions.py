@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gridmap.colors import pack_rgb
 from gridmap.errors import MessageConversionError
 from gridmap.grid_map import GridMap
 from gridmap.io.conversions import (
@@ -18,7 +19,6 @@ from gridmap.io.conversions import (
     to_occupancy_grid,
     to_point_cloud,
 )
-from gridmap.io.images import pack_color
 from gridmap.io.typestore import get_typestore
 
 
@@ -122,7 +122,7 @@ def test_point_cloud_fields_and_dropped_cells(version: int) -> None:
     store = get_typestore(version)
     m = _small_map()
     m.add("variance", 0.5)
-    m.add("color", pack_color(np.full((3, 2, 3), (10, 20, 30))))
+    m.add("color", pack_rgb(np.full((3, 2, 3), (10, 20, 30))))
     msg = _roundtrip(store, to_point_cloud(m, "elevation", store), POINTCLOUD2_MSGTYPE, version)
     assert [f.name for f in msg.fields] == ["x", "y", "z", "variance", "rgb"]
     assert [f.offset for f in msg.fields] == [0, 4, 8, 12, 16]
@@ -154,7 +154,7 @@ def test_foxglove_grid_cells_follow_the_schema(version: int) -> None:
     m.set_geometry((0.5, 0.3), 0.1, (1.0, 2.0))
     m["elevation"][:] = np.random.default_rng(7).random(m.size)
     m["elevation"][0, 0] = np.nan
-    m["color"][:] = pack_color(np.random.default_rng(8).integers(0, 256, (*m.size, 3)))
+    m["color"][:] = pack_rgb(np.random.default_rng(8).integers(0, 256, (*m.size, 3)))
     m.move((1.12, 2.09))
     msg = _roundtrip(store, to_foxglove_grid(m, store), FOXGLOVE_GRID_MSGTYPE, version)
     fields = {f.name: (f.offset, f.type) for f in msg.fields}

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from gridmap.colors import pack_rgb, unpack_rgb
 from gridmap.errors import LogReadError, OutputError
 from gridmap.grid_map import GridMap
 from gridmap.io.images import (
@@ -17,9 +18,7 @@ from gridmap.io.images import (
     colormap_lut,
     grid_map_from_image,
     load_png_map,
-    pack_color,
     save_layer_png,
-    unpack_color,
 )
 
 
@@ -81,7 +80,7 @@ def _terrain_like_map() -> GridMap:
     x, y = m.cell_positions()
     m["elevation"][:] = (np.sin(x * 3) + y).astype(np.float32)
     m["elevation"][2, 3] = np.nan
-    m["color"][:] = pack_color(np.random.default_rng(4).integers(0, 256, (*m.size, 3)))
+    m["color"][:] = pack_rgb(np.random.default_rng(4).integers(0, 256, (*m.size, 3)))
     m.frame_id = "odom"
     m.timestamp = 123
     m.move((3.13, -0.88))
@@ -147,7 +146,7 @@ def test_rgb_png_of_colour_layer(tmp_path: Path) -> None:
         rgba = np.asarray(pil)
     colours = m.get_unwrapped("color")
     finite = ~np.isnan(colours)
-    np.testing.assert_array_equal(rgba[finite][:, :3], unpack_color(colours)[finite])
+    np.testing.assert_array_equal(rgba[finite][:, :3], unpack_rgb(colours)[finite])
     assert (rgba[~finite, 3] == 0).all()
 
 
@@ -187,4 +186,4 @@ def test_grid_map_terrain_png(shared_data: Path) -> None:
     np.testing.assert_allclose(
         values[~transparent], -0.5 + 1.5 * grey[~transparent] / 255.0, atol=1e-5
     )
-    np.testing.assert_array_equal(unpack_color(m.get_unwrapped("color")), rgba[..., :3])
+    np.testing.assert_array_equal(unpack_rgb(m.get_unwrapped("color")), rgba[..., :3])

@@ -142,7 +142,7 @@ def test_image_demo_height_from_grey_and_colour_from_rgb(tmp_path):
     expected = -1.0 + 2.0 * grey / 255.0
     expected[0, 0] = np.nan
     np.testing.assert_allclose(m.get_unwrapped("elevation"), expected, atol=2.5 / 255)
-    from gridmap.viz.colormaps import unpack_rgb
+    from gridmap.colors import unpack_rgb
 
     np.testing.assert_array_equal(unpack_rgb(m.get_unwrapped("color")), rgba[..., :3])
     contents = RecordingContents(path)

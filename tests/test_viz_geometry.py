@@ -7,14 +7,13 @@ import itertools
 import numpy as np
 import pytest
 
+from gridmap.colors import pack_rgb, unpack_rgb
 from gridmap.errors import ConfigError
 from gridmap.grid_map import GridMap
 from gridmap.viz.colormaps import (
     apply_colormap,
     color_value_to_rgba,
     get_colormap,
-    pack_rgb,
-    unpack_rgb,
 )
 from gridmap.viz.geometry import (
     check_layer,

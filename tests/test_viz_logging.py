@@ -220,7 +220,7 @@ def test_replay_blueprint_views_as_stored_in_the_recording(tmp_path):
 
 
 def test_point_cloud_colour_forms(tmp_path):
-    from gridmap.viz.colormaps import pack_rgb
+    from gridmap.colors import pack_rgb
 
     xyz = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     rgb = np.array([[255, 0, 0], [0, 128, 0], [1, 2, 3]], dtype=np.uint8)

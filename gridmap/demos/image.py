@@ -113,7 +113,7 @@ def run(
 def _is_coloured(grid_map: object) -> bool:
     """Whether the colour layer has real colour: some pixels' channels differ by more than a
     few levels (grey drawings carry ±4 levels of noise between channels)."""
-    from gridmap.viz.colormaps import unpack_rgb
+    from gridmap.colors import unpack_rgb
 
     rgb = unpack_rgb(grid_map["color"]).astype(np.int16)  # type: ignore[index]
     spread = rgb.max(axis=-1) - rgb.min(axis=-1)

@@ -10,6 +10,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from gridmap.colors import pack_rgb, unpack_rgb
+
 #: Relative slack when deciding whether a cell centre lies on a circle's boundary. grid_map
 #: compares squared distances of positions computed in floating point; cells exactly on the
 #: circle (e.g. radius 0.1 at resolution 0.05) are counted as inside.
@@ -222,8 +224,7 @@ def pack_colors(red: np.ndarray, green: np.ndarray, blue: np.ndarray) -> np.ndar
             np.clip(np.nan_to_num(c * np.float32(255.0), nan=0.0), 0, 255).astype(np.uint32)
             for c in (r, g, b)
         ]
-    packed = (channels[0] << 16) | (channels[1] << 8) | channels[2]
-    out = np.asarray(packed, dtype=np.uint32).view(np.float32).copy()
+    out = pack_rgb(np.stack(channels, axis=-1))
     out[bad] = np.nan
     return out
 
@@ -231,11 +232,8 @@ def pack_colors(red: np.ndarray, green: np.ndarray, blue: np.ndarray) -> np.ndar
 def unpack_colors(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Colour components in [0, 1] (float64) of packed float32 layer values."""
     bits = np.ascontiguousarray(values, dtype=np.float32).view(np.uint32)
-    return (
-        ((bits >> 16) & 0xFF) / 255.0,
-        ((bits >> 8) & 0xFF) / 255.0,
-        (bits & 0xFF) / 255.0,
-    )
+    rgb = unpack_rgb(bits) / 255.0  # the bits as they are: NaN cells are not blackened here
+    return rgb[..., 0], rgb[..., 1], rgb[..., 2]
 
 
 # -----------------------------------------------------------------------------------------

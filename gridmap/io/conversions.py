@@ -265,7 +265,7 @@ def to_foxglove_grid(
     Raises:
         KeyError: a requested layer does not exist.
     """
-    from gridmap.io.images import unpack_color
+    from gridmap.colors import unpack_rgb
 
     names = list(grid_map.layers if layers is None else layers)
     size0, size1 = (int(v) for v in grid_map.size)
@@ -275,7 +275,7 @@ def to_foxglove_grid(
         # Grid[row, col] = unwrapped[size0 - 1 - col, size1 - 1 - row].
         grid = grid_map.get_unwrapped(name)[::-1, ::-1].T
         if name == "color":
-            rgb = unpack_color(grid)
+            rgb = unpack_rgb(grid)
             for k, channel in enumerate(("red", "green", "blue")):
                 field_specs.append((channel, np.uint8, _UINT8))
                 columns[channel] = rgb[..., k]

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from gridmap.colors import pack_rgb, unpack_rgb
 from gridmap.errors import LogReadError, OutputError
 from gridmap.io.writer import atomic_output
 
@@ -134,21 +135,6 @@ def apply_colormap(
     return rgba
 
 
-def pack_color(rgb: np.ndarray) -> np.ndarray:
-    """Pack (..., 3) 8-bit RGB into float32 layers holding 0xRRGGBB in their bit pattern."""
-    rgb = np.asarray(rgb).astype(np.uint32)
-    packed = (rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]
-    return packed.astype(np.uint32).view(np.float32)
-
-
-def unpack_color(layer: np.ndarray) -> np.ndarray:
-    """Unpack a float32 colour layer into (..., 3) uint8 RGB (NaN cells give black)."""
-    bits = np.ascontiguousarray(layer, dtype=np.float32).view(np.uint32)
-    rgb = np.stack([(bits >> 16) & 0xFF, (bits >> 8) & 0xFF, bits & 0xFF], axis=-1)
-    rgb[np.isnan(layer)] = 0
-    return rgb.astype(np.uint8)
-
-
 # -- layer → image ------------------------------------------------------------------------
 
 
@@ -202,7 +188,7 @@ def layer_to_image(
     }
     if mode == "rgb":
         rgba = np.zeros((*values.shape, 4), dtype=np.uint8)
-        rgba[..., :3] = unpack_color(values)
+        rgba[..., :3] = unpack_rgb(values)
         rgba[..., 3] = np.where(np.isnan(values), 0, 255)
         for key in ("min", "max"):
             text.pop(key)
@@ -439,7 +425,7 @@ def add_color_layer_from_image(
     if data.maxval != 255:
         rgb = np.rint(rgb * (255.0 / data.maxval)).astype(np.int64)
     grid_map.add(layer)
-    grid_map.set_unwrapped(layer, pack_color(rgb))
+    grid_map.set_unwrapped(layer, pack_rgb(rgb))
 
 
 def _recorded_float(text: dict[str, str], key: str) -> float | None:

@@ -145,21 +145,6 @@ def colormap_table(name: str) -> np.ndarray:
     return table
 
 
-def unpack_rgb(values: np.ndarray) -> np.ndarray:
-    """RGB ``uint8`` (…, 3) from a packed colour layer (0xRRGGBB in the float32 bit pattern)."""
-    bits = np.ascontiguousarray(values, dtype=np.float32).view(np.uint32)
-    return np.stack([(bits >> 16) & 0xFF, (bits >> 8) & 0xFF, bits & 0xFF], axis=-1).astype(
-        np.uint8
-    )
-
-
-def pack_rgb(rgb: np.ndarray) -> np.ndarray:
-    """float32 packed colour (0xRRGGBB in the bit pattern) from RGB ``uint8`` (…, 3)."""
-    rgb = np.asarray(rgb, dtype=np.uint32)
-    bits = (rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]
-    return bits.astype(np.uint32).view(np.float32)
-
-
 def color_value_to_rgba(value: int, alpha: int = 255) -> tuple[int, int, int, int]:
     """grid_map_visualization's integer ``color`` parameter (0xRRGGBB) as an RGBA tuple."""
     value = int(value)

@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from gridmap.viz.colormaps import apply_colormap, robust_range, unpack_rgb
+from gridmap.colors import unpack_rgb
+from gridmap.viz.colormaps import apply_colormap, robust_range
 from gridmap.viz.geometry import (
     check_layer,
     height_field_mesh,

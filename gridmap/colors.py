@@ -1,0 +1,36 @@
+"""Colours packed into float32 layer values, as grid_map and PCL store them.
+
+A colour cell holds 0xRRGGBB in the bit pattern of its float32 value (PCL's ``rgb`` field); the
+same bits read as uint32 are what a PointCloud2 ``rgb`` field carries.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+__all__ = ["pack_rgb", "unpack_rgb"]
+
+
+def pack_rgb(rgb: ArrayLike) -> np.ndarray:
+    """float32 values holding 0xRRGGBB in their bits, from (..., 3) integers in 0..255."""
+    channels = np.asarray(rgb).astype(np.uint32)
+    bits = np.asarray((channels[..., 0] << 16) | (channels[..., 1] << 8) | channels[..., 2])
+    return bits.view(np.float32)
+
+
+def unpack_rgb(values: ArrayLike) -> np.ndarray:
+    """(..., 3) uint8 RGB of packed colours: float32 layer values (NaN cells give black) or
+    their uint32 bit patterns."""
+    values = np.asarray(values)
+    if values.dtype == np.uint32:
+        bits = values
+        empty = None
+    else:
+        values = np.ascontiguousarray(values, dtype=np.float32)
+        bits = values.view(np.uint32)
+        empty = np.isnan(values)
+    rgb = np.stack([(bits >> 16) & 0xFF, (bits >> 8) & 0xFF, bits & 0xFF], axis=-1).astype(np.uint8)
+    if empty is not None:
+        rgb[empty] = 0
+    return rgb
