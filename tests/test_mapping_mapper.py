@@ -302,3 +302,19 @@ def test_fusion_does_not_depend_on_the_buffer_start():
         assert np.array_equal(
             moved.get_unwrapped(layer), plain.get_unwrapped(layer), equal_nan=True
         ), layer
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_cell_indices_of_far_points_are_outside_without_warnings():
+    """Points millions of map lengths away (up to float32's |p|² limit) are simply outside."""
+    mapper = ElevationMapper(_cfg(length_in_x=1.3, length_in_y=0.9, resolution=0.05))
+    mapper.raw_map.move((0.37, -0.52))
+    rng = np.random.default_rng(7)
+    far = rng.normal(0, 1, (2000, 2)) * 10.0 ** rng.integers(3, 19, (2000, 1))
+    pts = np.concatenate([far, [[0.37, -0.52]]]).astype(np.float32)
+    for reuse in (False, True):
+        flat, inside = mapper._cell_indices(pts[:, 0].copy(), pts[:, 1].copy(), reuse=reuse)
+        idx, ok = mapper.raw_map.get_indices(pts.astype(np.float64))
+        assert np.array_equal(inside, ok)
+        assert inside[-1] and not inside[:-1].any()
+        assert flat[-1] == idx[-1, 0] * int(mapper.raw_map.size[1]) + idx[-1, 1]

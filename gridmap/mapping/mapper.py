@@ -187,16 +187,15 @@ class ElevationMapper:
             tol = (abs(top) / r + n + 2) * 2.5e-7 + 1e-4
             if tol >= 0.05 or n0 * n1 >= 2**24:
                 return self._cell_indices_exact(x, y)
+            # f = (top − p)/r − ½ in float32; rint(f) is the cell (the floor of f + ½) except
+            # within float32 rounding of a half-integer — there |f − rint(f)| is near ½
             np.multiply(coord, np.float32(-1.0 / r), out=f)
-            f += np.float32(top / r)
-            fl = np.floor(f, out=buffer(f"cell_floor{axis}", (len(x),), np.float32))
-            f -= fl  # fractional part
-            f -= np.float32(0.5)
+            f += np.float32(top / r - 0.5)
+            fl = np.rint(f, out=buffer(f"cell_floor{axis}", (len(x),), np.float32))
+            f -= fl
             np.abs(f, out=f)
             edge = f > np.float32(0.5 - tol)  # near a cell edge
             unsure = edge if unsure is None else unsure | edge
-            np.fmax(fl, np.float32(-1.0), out=fl)  # finite and castable (NaN → −1: outside)
-            np.fmin(fl, np.float32(n), out=fl)
             ok = fl >= np.float32(0.0)
             ok &= fl < np.float32(n)
             inside = ok if inside is None else inside & ok
@@ -207,6 +206,9 @@ class ElevationMapper:
         flat_f = floors[0]
         flat_f *= np.float32(n1)
         flat_f += floors[1]
+        # outside points: any index, but finite and castable (far points, NaN → bounds)
+        np.fmax(flat_f, np.float32(-1.0), out=flat_f)
+        np.fmin(flat_f, np.float32(n0 * n1), out=flat_f)
         flat = buffer("cells", (len(x),), np.int64)
         flat[...] = flat_f
         which = np.flatnonzero(unsure)
