@@ -602,3 +602,52 @@ def test_truncated_mcap_out_of_order_comes_out_sorted(tmp_path: Path) -> None:
         window = [m.log_time for m in log.messages(start=80, end=195)]
         assert window == [t for t in sorted(times) if 80 <= t <= 195]
         assert log.first_message("/chatter").log_time == 30
+
+
+@pytest.mark.parametrize("compress", [False, True])
+def test_mcap_overlapping_chunks_come_out_as_rosbags_orders_them(tmp_path: Path, compress) -> None:
+    """Messages written out of time order land in chunks whose time ranges overlap; gridmap's
+    chunk reader (memoryviews, only overlapping chunks open) yields exactly what rosbags' own
+    MCAP storage yields, in the same order (ties included), for the whole log and a window."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
+    from rosbags.rosbag2.storage_mcap import McapReader
+
+    store = get_typestore(2)
+    string = store.types["std_msgs/msg/String"]
+    rng = np.random.default_rng(3)
+    path = tmp_path / "jumbled"
+    writer = Ros2Writer(path, version=8, storage_plugin=StoragePlugin.MCAP)
+    if compress:
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with writer:
+        a = writer.add_connection("/a", "std_msgs/msg/String", typestore=store)
+        b = writer.add_connection("/b", "std_msgs/msg/String", typestore=store)
+        for i in range(120):  # ~300 kB each: chunks of about four messages
+            stamp = int(1_000 + 10 * i + rng.integers(-60, 60))  # jittered, with ties
+            payload = f"{i}:" + "x" * int(rng.integers(200_000, 400_000))
+            raw = store.serialize_cdr(string(data=payload), "std_msgs/msg/String")
+            writer.write(a if i % 3 else b, stamp, bytes(raw))
+    storage_file = next(path.glob("*.mcap"))
+    reference = McapReader(storage_file)
+    reference.open()
+    try:
+        for window in ((None, None), (1_300, 1_800), (None, 1_500)):
+            with open_log(path) as log:
+                start, end = window
+                ours = [
+                    (r.topic, r.log_time, r.msg.data.split(":")[0])
+                    for r in log.messages(["/a", "/b"], start=start, end=end)
+                ]
+            stop = None if end is None else end + 1
+            expected = [
+                (c.topic, t, string_data.split(":")[0])
+                for c, t, d in reference.messages(reference.connections, start, stop)
+                for string_data in [store.deserialize_cdr(d, "std_msgs/msg/String").data]
+            ]
+            assert ours == expected
+            assert len(ours) > 10
+        with open_log(path) as log:  # the chunks really overlap
+            times = [r.log_time for r in log.messages(["/a", "/b"])]
+        assert times == sorted(times) and len(set(times)) < len(times)
+    finally:
+        reference.close()

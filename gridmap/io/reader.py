@@ -247,8 +247,10 @@ def _storage_messages(
     storage: Any, connections: list[Any], start: int | None, stop: int | None
 ) -> Iterator[tuple[Any, int, Any]]:
     """``storage.messages(connections, start, stop)``; for an indexed MCAP storage the same
-    messages, in the same order, but each one a memoryview into its chunk instead of two
-    copies of it (rosbags copies every record out of the chunk and then out of the record)."""
+    messages in the same order, but each one a memoryview into its chunk instead of two copies
+    of it (rosbags copies every record out of the chunk and then out of the record), and only
+    the chunks overlapping the current time in memory (rosbags keeps a generator and a heap
+    entry for every chunk of the file), so memory does not grow with the log's length."""
     from rosbags.rosbag2 import storage_mcap
 
     chunks = getattr(storage, "chunks", None)
@@ -256,40 +258,53 @@ def _storage_messages(
         yield from storage.messages(connections, start, stop)
         return
     channel_map = {connection.id: connection for connection in connections}
-    sources = [
-        _mcap_chunk_messages(
-            chunk,
-            channel_map,
-            chunk.message_start_time if start is None else start,
-            chunk.message_end_time + 1 if stop is None else stop,
-            storage.bio,
-        )
-        for chunk in chunks
-        if (start is None or start < chunk.message_end_time + 1)
-        and (stop is None or chunk.message_start_time < stop)
-        and any(chunk.channel_count.get(cid, 0) for cid in channel_map)
-    ]
-    for timestamp, offset, connection, data in heapq.merge(*sources):
-        if offset:  # not a chunk's start marker
+    wanted = sorted(
+        (
+            chunk
+            for chunk in chunks
+            if (start is None or start < chunk.message_end_time + 1)
+            and (stop is None or chunk.message_start_time < stop)
+            and any(chunk.channel_count.get(cid, 0) for cid in channel_map)
+        ),
+        key=lambda chunk: (chunk.message_start_time, chunk.chunk_start_offset),
+    )
+    # (log time, chunk offset, position in the chunk, connection, data): the order of rosbags'
+    # merge (time, then file position of the chunk, then record order within the chunk).
+    heap: list[tuple[int, int, int, Any, Any]] = []
+    opened = 0
+    while opened < len(wanted) or heap:
+        # Open every chunk that may hold a message as early as the earliest one waiting.
+        while opened < len(wanted) and (
+            not heap or wanted[opened].message_start_time <= heap[0][0]
+        ):
+            chunk = wanted[opened]
+            opened += 1
+            chunk_start = chunk.message_start_time if start is None else start
+            chunk_stop = chunk.message_end_time + 1 if stop is None else stop
+            for message in _mcap_chunk_messages(
+                chunk, channel_map, chunk_start, chunk_stop, storage.bio
+            ):
+                heapq.heappush(heap, message)
+        if heap:
+            timestamp, _, _, connection, data = heapq.heappop(heap)
             yield connection, timestamp, data
 
 
 def _mcap_chunk_messages(
     chunk: Any, channel_map: dict[int, Any], start: int, stop: int, bio: Any
-) -> Iterator[tuple[int, int, Any, Any]]:
-    """rosbags' ``storage_mcap.msgsrc`` with memoryview records: first a marker at the chunk's
-    start time (so heapq.merge opens chunks only when their time comes), then the chunk's
-    wanted messages sorted by log time."""
+) -> list[tuple[int, int, int, Any, Any]]:
+    """The wanted messages of one chunk as (log time, chunk offset, position, connection,
+    memoryview of the data), sorted by log time (rosbags' ``storage_mcap.msgsrc`` without
+    copying the records)."""
     from rosbags.rosbag2 import storage_mcap as mcap
 
-    yield chunk.message_start_time, 0, None, None
     bio.seek(chunk.chunk_start_offset + 9 + 24)
     (crc,) = mcap.deserialize_uint32(mcap.read_exact(bio, 4))
     bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
     compressed = mcap.read_exact(bio, chunk.compressed_size)
     raw = memoryview(mcap.decompress(compressed, chunk.compression, chunk.uncompressed_size, crc))
     end = chunk.uncompressed_size
-    messages = []
+    messages: list[tuple[int, int, int, Any, Any]] = []
     position = 0
     while position < end:
         opcode = raw[position]
@@ -306,13 +321,14 @@ def _mcap_chunk_messages(
                     (
                         log_time,
                         chunk.chunk_start_offset,
+                        len(messages),
                         channel_map[channel_id],
                         raw[body + 22 : body + size],
                     )
                 )
         position = body + size
     messages.sort(key=lambda message: message[0])
-    yield from messages
+    return messages
 
 
 _UINT64 = struct.Struct("<Q")
