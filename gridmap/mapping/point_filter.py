@@ -13,10 +13,18 @@ import numpy as np
 def valid_point_mask(points: np.ndarray) -> np.ndarray:
     """True for points with three finite coordinates that are not a (0, 0, 0) "no return"."""
     pts = np.asarray(points)
-    # |p|² is finite and positive exactly for finite, non-zero points (|p| < 1e19 for float32)
+    # |p|² is finite and positive exactly for finite, non-zero points (|p| < 1e19 for float32);
+    # written out on the three columns (much faster than einsum on an (N, 3) array)
+    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
     with np.errstate(over="ignore", invalid="ignore"):
-        norm2 = np.einsum("ij,ij->i", pts, pts)
-    return np.isfinite(norm2) & (norm2 > 0)
+        norm2 = np.multiply(x, x)
+        tmp = np.multiply(y, y)
+        norm2 += tmp
+        np.multiply(z, z, out=tmp)
+        norm2 += tmp
+    ok = norm2 > 0  # NaN: False
+    ok &= norm2 < np.inf
+    return ok
 
 
 def depth_cutoff_mask(points: np.ndarray, min_depth: float, max_depth: float) -> np.ndarray:
