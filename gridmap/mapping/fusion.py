@@ -180,7 +180,7 @@ def fuse_layers(
     if compute_variance:
         grids["var"] = np.pad(np.where(valid, variance, np.nan), pad, constant_values=np.nan)
         grids["var"] = grids["var"].astype(np.float64)
-    cell = _CellEllipses(semi_a, semi_b, cos_t, sin_t, sd1, sd2, sx, sy, sxy, uniform)
+    cell = _CellEllipses(semi_a, semi_b, cos_t, sin_t, sd1, sd2, sx, sy, sxy)
     if uniform:
         _fuse_uniform(int(kx[0]), int(ky[0]), centres, pad, cell, grids, r, result)
         return result
@@ -269,7 +269,6 @@ class _CellEllipses:
     sx: np.ndarray
     sy: np.ndarray
     sxy: np.ndarray
-    uniform: bool = False  # one ellipse shared by all cells (arrays of length 1)
 
 
 def _mass(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -347,8 +346,9 @@ def _separable_weights(sel, dx, dy, e: _CellEllipses, r: float):
 def _fuse_stacks(weight, stacks, where, result, shape=None) -> None:
     """Fuse cells from their (offsets S, cells M) stacks; write them to ``result[where]``.
 
-    ``weight``: (S, 1) shared by all cells or (S, M); ``stacks``: the neighbours' mean, low, up
-    (and var) with NaN for invalid cells. ``shape``: reshape of the outputs for a block write.
+    ``weight``: (S, 1) shared by all cells or (S, M) (0 outside a cell's ellipse); ``stacks``:
+    the neighbours' ``valid`` flags, ``mean`` (0 where not valid), ``low``/``up`` (μ ∓ 2σ, NaN
+    where not valid) and optionally ``var``. ``shape``: reshape of the outputs for a block write.
     """
     means = stacks["mean"]  # 0 where not valid
     valid = stacks["valid"]
