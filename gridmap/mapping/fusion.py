@@ -309,12 +309,17 @@ def _offset_weights(sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEll
     u = np.abs(c * hx + s * hy)
     v = np.abs(hy * c - s * hx)
     inside = (u / e.semi_a[None, sel]) ** 2 + (v / e.semi_b[None, sel]) ** 2 <= 1.0
-    s1 = e.sd1[None, sel]
-    s2 = e.sd2[None, sel]
-    weight = _mass((u - half) / s1, (u + half) / s1)
-    weight *= _mass((v - half) / s2, (v + half) / s2)
-    np.maximum(weight, MINIMAL_WEIGHT, out=weight)
-    weight[~inside] = 0.0
+    # the normal CDF only where it is needed: inside the cell's ellipse (0 elsewhere)
+    flat = np.flatnonzero(inside)
+    cols = flat % inside.shape[1]
+    au, av = np.take(u, flat), np.take(v, flat)
+    s1 = np.take(e.sd1[sel], cols)
+    s2 = np.take(e.sd2[sel], cols)
+    w_in = _mass((au - half) / s1, (au + half) / s1)
+    w_in *= _mass((av - half) / s2, (av + half) / s2)
+    np.maximum(w_in, MINIMAL_WEIGHT, out=w_in)
+    weight = np.zeros(inside.shape)
+    np.put(weight, flat, w_in)
     return weight[mirror], inside[mirror]
 
 
