@@ -835,7 +835,12 @@ class Replay:
             log_transform(
                 rec, sensor_path, sensor_to_base, parent_frame=self.base_frame, child_frame=frame
             )
-        log_point_cloud(rec, f"{sensor_path}/cloud", xyz, max_points=self.options.rrd_max_points)
+        max_points = self.options.rrd_max_points
+        if 0 < max_points < len(xyz):
+            # The evenly spaced points log_point_cloud would keep (the decoded cloud holds only
+            # finite points), picked without its passes over all of them: ~11 ms a 640×480 frame.
+            xyz = xyz[np.linspace(0, len(xyz) - 1, max_points).astype(np.int64)]
+        log_point_cloud(rec, f"{sensor_path}/cloud", xyz, max_points=max_points)
         # Per frame: point counts and the time of each stage of this frame (ms).
         log_scalars(rec, scalars, prefix="stats")
 
