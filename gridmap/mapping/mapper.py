@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from gridmap.colors import pack_rgb, unpack_rgb
 from gridmap.errors import MappingError
 from gridmap.grid_map import GridMap
 from gridmap.mapping import fusion, point_filter, visibility
@@ -456,12 +457,12 @@ class ElevationMapper:
             flat_idx = np.arange(len(mask)) if keep_idx is None else keep_idx
             rows, cols = np.divmod(flat_idx, width)
         if sensor_cfg.apply_voxelgrid_filter and len(pts):
-            rgb = None if col is None else _unpack_rgb(col)
+            rgb = None if col is None else unpack_rgb(col.view(np.uint32)).astype(np.float64)
             pix = None if rows is None else np.stack([rows, cols], axis=1)
             pts, (rgb, pix) = point_filter.voxel_grid(
                 pts, sensor_cfg.voxelgrid_filter_size, rgb, pix
             )
-            col = None if rgb is None else _pack_rgb(np.rint(rgb).astype(np.uint8))
+            col = None if rgb is None else pack_rgb(np.rint(rgb).astype(np.uint8))
             if pix is not None:
                 rows, cols = pix[:, 0], pix[:, 1]
         stats.points_after_voxel = len(pts)
@@ -747,7 +748,7 @@ def _packed_colors(colors: Any, n: int) -> np.ndarray | None:
     else:  # channels last: (N, 3|4) or (H, W, 3|4) uint8
         if c.ndim < 2 or c.shape[-1] not in (3, 4) or c.size != n * c.shape[-1]:
             raise ValueError(f"colors of shape {c.shape} do not match {n} points")
-        return _pack_rgb(c.reshape(n, c.shape[-1])[:, :3].astype(np.uint8))
+        return pack_rgb(c.reshape(n, c.shape[-1])[:, :3].astype(np.uint8))
     if len(c) != n:
         raise ValueError(f"colors has {len(c)} values for {n} points")
     if c.dtype == np.float32:
@@ -755,15 +756,3 @@ def _packed_colors(colors: Any, n: int) -> np.ndarray | None:
     if np.issubdtype(c.dtype, np.integer):
         return (c.astype(np.uint32) & np.uint32(0xFFFFFF)).view(np.float32)
     raise ValueError(f"colors must be packed float32/uint32 or (N, 3) uint8, got {c.dtype}")
-
-
-def _pack_rgb(rgb: np.ndarray) -> np.ndarray:
-    r = rgb[:, 0].astype(np.uint32)
-    g = rgb[:, 1].astype(np.uint32)
-    b = rgb[:, 2].astype(np.uint32)
-    return ((r << 16) | (g << 8) | b).view(np.float32)
-
-
-def _unpack_rgb(packed: np.ndarray) -> np.ndarray:
-    bits = np.ascontiguousarray(packed, dtype=np.float32).view(np.uint32)
-    return np.stack([(bits >> 16) & 255, (bits >> 8) & 255, bits & 255], axis=1).astype(np.float64)
