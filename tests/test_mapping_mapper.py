@@ -318,3 +318,26 @@ def test_cell_indices_of_far_points_are_outside_without_warnings():
         assert np.array_equal(inside, ok)
         assert inside[-1] and not inside[:-1].any()
         assert flat[-1] == idx[-1, 0] * int(mapper.raw_map.size[1]) + idx[-1, 1]
+
+
+def test_voxel_grid_averages_the_colours_of_the_points_it_merges():
+    from gridmap.colors import unpack_rgb
+
+    cfg = MappingConfig.from_dict(
+        {
+            "length_in_x": 1.0,
+            "length_in_y": 1.0,
+            "resolution": 0.1,
+            "sensor_processor/type": "perfect",
+            "sensor_processor/apply_voxelgrid_filter": True,
+            "sensor_processor/voxelgrid_filter_size": 0.05,
+        }
+    )
+    mapper = ElevationMapper(cfg)
+    points = np.array([[0.01, 0.01, 0.2], [0.02, 0.02, 0.2], [0.31, 0.31, 0.1]])
+    colors = np.array([[200, 10, 0], [100, 30, 0], [5, 6, 7]], dtype=np.uint8)
+    stats = mapper.add_point_cloud(points, 1, np.eye(4), np.eye(4), colors=colors)
+    assert stats.points_after_voxel == 2  # the first two share a 5 cm voxel
+    layer = mapper.raw_map["color"]
+    got = sorted(map(tuple, unpack_rgb(layer[np.isfinite(layer)]).tolist()))
+    assert got == [(5, 6, 7), (150, 20, 0)]  # the merged point carries the mean colour
