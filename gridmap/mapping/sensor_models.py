@@ -31,6 +31,19 @@ import numpy as np
 from gridmap.errors import ConfigError
 from gridmap.mapping.config import SensorProcessorConfig
 
+# elevation_mapping ships the same parameters for the RealSense D435 and ZR300.
+_REALSENSE: dict[str, Any] = {
+    "sensor_processor/type": "structured_light",
+    "sensor_processor/cutoff_min_depth": 0.35,
+    "sensor_processor/cutoff_max_depth": 3.0,
+    "sensor_processor/normal_factor_a": 0.00241809,
+    "sensor_processor/normal_factor_b": 0.00662547,
+    "sensor_processor/normal_factor_c": 0.77199589,
+    "sensor_processor/normal_factor_d": 0.0,
+    "sensor_processor/normal_factor_e": 1.0,
+    "sensor_processor/lateral_factor": 0.00220941,
+}
+
 # The sensor presets shipped with elevation_mapping (config/sensor_processors/*.yaml), as flat
 # parameter dictionaries. Two of the original files use outdated names (type ``Kinect``,
 # ``factor_a``…); here they carry the names the code reads.
@@ -63,28 +76,8 @@ SENSOR_PRESETS: dict[str, dict[str, Any]] = {
         "sensor_processor/normal_factor_c": 0.25,
         "sensor_processor/lateral_factor": 0.04,
     },
-    "realsense_d435": {
-        "sensor_processor/type": "structured_light",
-        "sensor_processor/cutoff_min_depth": 0.35,
-        "sensor_processor/cutoff_max_depth": 3.0,
-        "sensor_processor/normal_factor_a": 0.00241809,
-        "sensor_processor/normal_factor_b": 0.00662547,
-        "sensor_processor/normal_factor_c": 0.77199589,
-        "sensor_processor/normal_factor_d": 0.0,
-        "sensor_processor/normal_factor_e": 1.0,
-        "sensor_processor/lateral_factor": 0.00220941,
-    },
-    "realsense_zr300": {
-        "sensor_processor/type": "structured_light",
-        "sensor_processor/cutoff_min_depth": 0.35,
-        "sensor_processor/cutoff_max_depth": 3.0,
-        "sensor_processor/normal_factor_a": 0.00241809,
-        "sensor_processor/normal_factor_b": 0.00662547,
-        "sensor_processor/normal_factor_c": 0.77199589,
-        "sensor_processor/normal_factor_d": 0.0,
-        "sensor_processor/normal_factor_e": 1.0,
-        "sensor_processor/lateral_factor": 0.00220941,
-    },
+    "realsense_d435": _REALSENSE,
+    "realsense_zr300": _REALSENSE,
     "fotonic_g45": {
         "sensor_processor/type": "structured_light",
         "sensor_processor/cutoff_min_depth": 0.5,
