@@ -1,6 +1,7 @@
 """Replay throughput on a simulated 640×480 @ 30 Hz depth-camera log (one core).
 
 Usage: python benchmarks/replay.py [--duration 10] [--repeats 3] [--cache DIR] [--outputs]
+       [--only TEXT]...
 
 ``decimate N`` rows use every N-th row and column of each depth image (``--decimate``).
 
@@ -85,6 +86,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "gridmap_bench")
     parser.add_argument("--outputs", action="store_true", help="also time --bag and --rrd runs")
+    parser.add_argument(
+        "--only", action="append", default=[], help="run only configurations containing TEXT"
+    )
     args = parser.parse_args()
     args.cache.mkdir(parents=True, exist_ok=True)
     log = make_log(args.cache, args.duration)
@@ -101,6 +105,8 @@ def main() -> None:
     configs = ["map only", "map, decimate 2", "map, decimate 4"]
     if args.outputs:
         configs += ["map + bag", "map + rrd", "map + rrd, decimate 4"]
+    if args.only:
+        configs = [name for name in configs if any(text in name for text in args.only)]
     for name in configs:
         results = [run(log, out, name) for _ in range(args.repeats)]
         summaries = [r[0] for r in results]
