@@ -86,6 +86,13 @@ class MotionUpdateConfig:
     covariance_scale_rotation_z: float = 1.0
 
 
+# The parameter groups stored as their own dataclass (``sensor_processor/type`` etc.).
+_SUB_CONFIGS: dict[str, type] = {
+    "sensor_processor": SensorProcessorConfig,
+    "robot_motion_map_update": MotionUpdateConfig,
+}
+
+
 @dataclass
 class InputSource:
     """One entry of ``input_sources``: a topic with its own sensor processor."""
@@ -166,12 +173,9 @@ class MappingConfig:
     ignored_parameters: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        if isinstance(self.sensor_processor, Mapping):
-            self.sensor_processor = _build(SensorProcessorConfig, self.sensor_processor, "")
-        if isinstance(self.robot_motion_map_update, Mapping):
-            self.robot_motion_map_update = _build(
-                MotionUpdateConfig, self.robot_motion_map_update, ""
-            )
+        for head, sub_cls in _SUB_CONFIGS.items():
+            if isinstance(getattr(self, head), Mapping):
+                setattr(self, head, _build(sub_cls, getattr(self, head), ""))
         if isinstance(self.input_sources, Mapping):
             self.input_sources = _input_sources(self.input_sources, "")
         self.validate()
@@ -293,7 +297,7 @@ class MappingConfig:
             value = getattr(self, f.name)
             if f.name == "ignored_parameters":
                 continue
-            if f.name in ("sensor_processor", "robot_motion_map_update"):
+            if f.name in _SUB_CONFIGS:
                 for key, sub in dataclasses.asdict(value).items():
                     out[f"{f.name}/{key}"] = sub
             elif f.name == "input_sources":
@@ -352,6 +356,8 @@ def _unwrap_ros_parameters(data: Mapping[str, Any]) -> Mapping[str, Any]:
 
 
 def _flatten(data: Mapping[str, Any], source: str, prefix: str = "") -> dict[str, Any]:
+    """Nested dictionaries as flat ``a/b`` keys (dotted ROS 2 names too), except the values of
+    ``_DICT_VALUED`` parameters, which stay dictionaries."""
     out: dict[str, Any] = {}
     for key, value in data.items():
         if not isinstance(key, str):
@@ -379,19 +385,24 @@ def _unflatten(flat: Mapping[str, Any], root: str) -> Any:
 
 
 def _known_names(cls: type) -> list[str]:
+    """The parameter names ``cls`` accepts (sub-configuration fields as ``head/field``)."""
     names = []
     for f in dataclasses.fields(cls):
-        if f.name == "sensor_processor":
-            names += [
-                f"sensor_processor/{g.name}" for g in dataclasses.fields(SensorProcessorConfig)
-            ]
-        elif f.name == "robot_motion_map_update":
-            names += [
-                f"robot_motion_map_update/{g.name}" for g in dataclasses.fields(MotionUpdateConfig)
-            ]
+        if f.name in _SUB_CONFIGS:
+            names += [f"{f.name}/{g.name}" for g in dataclasses.fields(_SUB_CONFIGS[f.name])]
         elif f.name != "ignored_parameters" and (f.name != "name" or cls is not InputSource):
             names.append(f.name)
     return names
+
+
+def _where(source: str) -> str:
+    """The ``"<file>: "`` prefix of an error message (empty without a source)."""
+    return f"{source}: " if source else ""
+
+
+def _default(fld: dataclasses.Field) -> Any:
+    """The default of a dataclass field (None when it has none)."""
+    return fld.default if fld.default is not dataclasses.MISSING else None
 
 
 def _unknown(name: str, valid: list[str], source: str) -> ConfigError:
@@ -401,22 +412,22 @@ def _unknown(name: str, valid: list[str], source: str) -> ConfigError:
         close = [v for v in valid if v.split("/")[-1] == tail][:3] or difflib.get_close_matches(
             tail, [v.split("/")[-1] for v in valid], n=3, cutoff=0.6
         )
-    where = f"{source}: " if source else ""
+    where = _where(source)
     hint = f"; did you mean {', '.join(close)}?" if close else ""
     return ConfigError(f"{where}unknown mapping parameter {name!r}{hint}")
 
 
 def _coerce(name: str, value: Any, default: Any, source: str) -> Any:
-    where = f"{source}: " if source else ""
+    """``value`` checked against the type of ``default`` (YAML number strings → float).
+
+    ``max_map_memory_bytes`` is an integer that also accepts ``2.0e9``-style numbers.
+    """
+    where = _where(source)
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
         raise ConfigError(f"{where}{name} must be true or false, got {value!r}")
-    if (
-        isinstance(default, int)
-        and not isinstance(default, bool)
-        and name != "max_map_memory_bytes"
-    ):
+    if isinstance(default, int) and name != "max_map_memory_bytes":
         if isinstance(value, int) and not isinstance(value, bool):
             return value
         raise ConfigError(f"{where}{name} must be an integer, got {value!r}")
@@ -438,27 +449,35 @@ def _coerce(name: str, value: Any, default: Any, source: str) -> Any:
     return value
 
 
+def _gather_pipeline(flat: dict[str, Any]) -> None:
+    """Move the filter chain stored under ``postprocessor_pipeline_name`` to
+    ``postprocessor_pipeline`` (in place), so that any chain name is accepted."""
+    pipeline_name = flat.get("postprocessor_pipeline_name")
+    if not (isinstance(pipeline_name, str) and pipeline_name):
+        return
+    chain = {
+        k: v for k, v in flat.items() if k == pipeline_name or k.startswith(pipeline_name + "/")
+    }
+    if chain and pipeline_name != "postprocessor_pipeline":
+        for key in chain:
+            del flat[key]
+        flat["postprocessor_pipeline"] = _unflatten(chain, pipeline_name)
+
+
 def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
+    """An instance of ``cls`` (MappingConfig or a sub-configuration) from parameters.
+
+    Unknown names raise ConfigError with close valid names; for MappingConfig, legacy names go
+    to ``ignored_parameters`` and old sensor types are renamed (both with a warning).
+    """
     flat = _flatten(params, source)
     valid = _known_names(cls)
     defaults = {f.name: f for f in dataclasses.fields(cls)}
     kwargs: dict[str, Any] = {}
-    nested: dict[str, dict[str, Any]] = {"sensor_processor": {}, "robot_motion_map_update": {}}
-    sub_classes = {
-        "sensor_processor": SensorProcessorConfig,
-        "robot_motion_map_update": MotionUpdateConfig,
-    }
+    nested: dict[str, dict[str, Any]] = {head: {} for head in _SUB_CONFIGS}
     ignored: dict[str, Any] = {}
-    pipeline_name = flat.get("postprocessor_pipeline_name")
-    if cls is MappingConfig and isinstance(pipeline_name, str) and pipeline_name:
-        # the filter chain lives under the key named by postprocessor_pipeline_name
-        chain = {
-            k: v for k, v in flat.items() if k == pipeline_name or k.startswith(pipeline_name + "/")
-        }
-        if chain and pipeline_name != "postprocessor_pipeline":
-            for key in chain:
-                del flat[key]
-            flat["postprocessor_pipeline"] = _unflatten(chain, pipeline_name)
+    if cls is MappingConfig:
+        _gather_pipeline(flat)
     for name, raw_value in flat.items():
         value = raw_value
         head, _, tail = name.partition("/")
@@ -472,16 +491,14 @@ def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
                 logger.warning("%s: sensor_processor/type %s is now %s", source, value, alias)
                 value = alias
         if cls is MappingConfig and head in nested and tail:
-            sub_fields = {f.name: f for f in dataclasses.fields(sub_classes[head])}
+            sub_fields = {f.name: f for f in dataclasses.fields(_SUB_CONFIGS[head])}
             if tail not in sub_fields:
                 raise _unknown(name, valid, source)
-            fld = sub_fields[tail]
-            default = fld.default if fld.default is not dataclasses.MISSING else None
-            nested[head][tail] = value if tail == "type" else _coerce(name, value, default, source)
+            nested[head][tail] = _sub_value(sub_fields[tail], name, value, source)
             if tail == "type" and not isinstance(value, str):
-                raise ConfigError(f"{source + ': ' if source else ''}{name} must be a string")
+                raise ConfigError(f"{_where(source)}{name} must be a string")
             continue
-        if name not in defaults or name in sub_classes or name == "ignored_parameters":
+        if name not in defaults or name in _SUB_CONFIGS or name == "ignored_parameters":
             raise _unknown(name, valid, source)
         fld = defaults[name]
         if name == "input_sources":
@@ -490,13 +507,12 @@ def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
         if name == "postprocessor_pipeline":
             kwargs[name] = value
             continue
-        default = fld.default if fld.default is not dataclasses.MISSING else None
-        kwargs[name] = _coerce(name, value, default, source)
+        kwargs[name] = _coerce(name, value, _default(fld), source)
     try:
         if cls is MappingConfig:
             for head, values in nested.items():
                 if values:
-                    kwargs[head] = sub_classes[head](**values)
+                    kwargs[head] = _SUB_CONFIGS[head](**values)
             cfg = cls(**kwargs)
             cfg.ignored_parameters.update(ignored)
             return cfg
@@ -507,15 +523,23 @@ def _build(cls: type, params: Mapping[str, Any], source: str) -> Any:
         raise
 
 
+def _sub_value(fld: dataclasses.Field, name: str, value: Any, source: str) -> Any:
+    """The value of sub-configuration field ``fld`` (the sensor ``type`` is kept as given:
+    its aliases and valid names are checked by the caller and the dataclass)."""
+    return value if fld.name == "type" else _coerce(name, value, _default(fld), source)
+
+
 def _input_sources(value: Any, source: str) -> list[InputSource]:
-    where = f"{source}: " if source else ""
+    """``input_sources`` (a mapping of source names to settings) as InputSource entries."""
+    where = _where(source)
     if value is None:
         return []
     if not isinstance(value, Mapping):
         raise ConfigError(f"{where}input_sources must be a mapping of source names to settings")
     out = []
+    sensor_fields = {f.name: f for f in dataclasses.fields(SensorProcessorConfig)}
     valid = ["type", "topic", "queue_size", "publish_on_update"] + [
-        f"sensor_processor/{f.name}" for f in dataclasses.fields(SensorProcessorConfig)
+        f"sensor_processor/{name}" for name in sensor_fields
     ]
     for name, settings in value.items():
         if not isinstance(settings, Mapping):
@@ -526,16 +550,13 @@ def _input_sources(value: Any, source: str) -> list[InputSource]:
         for key, item in flat.items():
             if key.startswith("sensor_processor/"):
                 tail = key.split("/", 1)[1]
-                sub = {f.name: f for f in dataclasses.fields(SensorProcessorConfig)}
-                if tail not in sub:
+                if tail not in sensor_fields:
                     raise _unknown(
                         f"input_sources/{name}/{key}",
                         [f"input_sources/{name}/{v}" for v in valid],
                         source,
                     )
-                sensor[tail] = (
-                    item if tail == "type" else _coerce(key, item, sub[tail].default, source)
-                )
+                sensor[tail] = _sub_value(sensor_fields[tail], key, item, source)
             elif key in ("type", "topic"):
                 kwargs[key] = _coerce(key, item, "", source)
             elif key == "queue_size":
