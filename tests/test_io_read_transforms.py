@@ -320,3 +320,46 @@ def test_max_gap_refuses_the_middle_of_a_dropout() -> None:
     # within the tolerance of either end of the gap: interpolated as usual
     np.testing.assert_allclose(buffer.lookup("odom", "base", S // 20)[:3, 3], [0.05, 0, 0])
     np.testing.assert_allclose(buffer.lookup("odom", "base", 10 * S - S // 20)[:3, 3], [9.95, 0, 0])
+
+
+def test_streaming_helpers_skip_bad_transforms_override_stamps_and_forget_samples() -> None:
+    from types import SimpleNamespace
+
+    def tf(parent: str, child: str, sec: int, x: float, w: float = 1.0) -> SimpleNamespace:
+        return SimpleNamespace(
+            header=SimpleNamespace(frame_id=parent, stamp=SimpleNamespace(sec=sec, nanosec=0)),
+            child_frame_id=child,
+            transform=SimpleNamespace(
+                translation=SimpleNamespace(x=x, y=0.0, z=0.0),
+                rotation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=w),
+            ),
+        )
+
+    buffer = TransformBuffer(tolerance=0)
+    bad = SimpleNamespace(transforms=[tf("odom", "base", 1, 1.0), tf("odom", "odom", 1, 0.0)])
+    with pytest.raises(ValueError):
+        buffer.add_tf_message(bad)
+    message = SimpleNamespace(
+        transforms=[
+            tf("odom", "base", 1, 1.0),
+            tf("odom", "odom", 1, 0.0),  # to itself
+            tf("", "lidar", 1, 0.0),  # no parent
+            tf("base", "cam", 1, 0.0, w=0.0),  # zero quaternion
+        ]
+    )
+    assert buffer.add_tf_message(message, strict=False) == 1
+    assert buffer.frames == ["base", "odom"]
+    # the stamp argument replaces the header stamps (e.g. log time)
+    assert (
+        buffer.add_tf_message(SimpleNamespace(transforms=[tf("odom", "base", 1, 3.0)]), stamp=3 * S)
+        == 1
+    )
+    np.testing.assert_allclose(buffer.lookup("odom", "base", 2 * S)[:3, 3], [2, 0, 0])
+    assert buffer.dynamic_links() == {"base": "odom"}
+    buffer.forget_samples()
+    assert buffer.dynamic_links() == {"base": "odom"} and buffer.time_range("base") is None
+    assert buffer.chain("base") == ["base", "odom"] and buffer.chain("nowhere") == ["nowhere"]
+    with pytest.raises(TransformLookupError) as error:
+        buffer.lookup("odom", "base", 2 * S)
+    assert error.value.reason == "no_data"
+    assert "no samples" in buffer.describe()
