@@ -9,7 +9,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["pack_rgb", "unpack_rgb"]
+__all__ = ["is_color_layer", "pack_rgb", "unpack_rgb"]
+
+#: Layer names that hold packed colours in grid_map and elevation_mapping.
+_COLOR_NAMES = frozenset({"color", "colors", "rgb", "rgba"})
+_COLOR_SUFFIXES = tuple(f"_{name}" for name in sorted(_COLOR_NAMES))
 
 
 def pack_rgb(rgb: ArrayLike) -> np.ndarray:
@@ -34,3 +38,10 @@ def unpack_rgb(values: ArrayLike) -> np.ndarray:
     if empty is not None:
         rgb[empty] = 0
     return rgb
+
+
+def is_color_layer(name: str) -> bool:
+    """Whether a layer of this name holds packed colours: ``color``, ``rgb``, … or a name ending
+    in one of them, such as the ``normal_color`` written by NormalColorMapFilter."""
+    name = name.lower()
+    return name in _COLOR_NAMES or name.endswith(_COLOR_SUFFIXES)

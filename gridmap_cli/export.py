@@ -14,6 +14,7 @@ from typing import Any
 
 import click
 
+from gridmap.colors import is_color_layer
 from gridmap.errors import ConfigError, GridMapError, LogReadError, OutputError
 
 logger = logging.getLogger(__name__)
@@ -250,7 +251,7 @@ class _Exporter:
                     grid_map,
                     layer,
                     path,
-                    mode="rgb" if layer == "color" else self.out.png_mode,
+                    mode="rgb" if is_color_layer(layer) else self.out.png_mode,
                     lower=self.out.value_min,
                     upper=self.out.value_max,
                     colormap=self.out.colormap,

@@ -29,3 +29,12 @@ def test_round_trip_of_every_channel_value_and_shape():
     rgb[0, 0] = (0, 1, 255)
     np.testing.assert_array_equal(unpack_rgb(pack_rgb(rgb)), rgb)
     assert pack_rgb(np.array([1, 2, 3])).shape == ()
+
+
+def test_color_layers_are_known_by_name():
+    from gridmap.colors import is_color_layer
+
+    for name in ("color", "RGB", "rgba", "colors", "normal_color", "terrain_rgb"):
+        assert is_color_layer(name), name
+    for name in ("elevation", "colorfulness", "variance", "color_weight"):
+        assert not is_color_layer(name), name

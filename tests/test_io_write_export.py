@@ -517,3 +517,21 @@ def test_npz_round_trip_and_bad_archives(tmp_path: Path) -> None:
         LogReadError, match=r"other\.npz: not a gridmap \.npz archive \(layer_names"
     ):
         load_npz(other)
+
+
+def test_colour_layers_of_filters_export_as_rgb_pngs(tmp_path: Path) -> None:
+    from gridmap.colors import pack_rgb
+
+    m = GridMap(["elevation", "normal_color"])
+    m.set_geometry((0.3, 0.2), 0.1, (0.0, 0.0))
+    rgb = np.random.default_rng(3).integers(0, 256, (*m.size, 3))
+    m["elevation"][:] = 1.0
+    m.set_unwrapped("normal_color", pack_rgb(rgb))
+    log = tmp_path / "log.mcap"
+    with BagWriter(log) as bag:
+        bag.write("/map", 1, grid_map_to_message(m, bag.typestore))
+    result = _run(log, "--png", tmp_path / "png", "--png-mode", "color")
+    assert result.exit_code == 0, result.output
+    image = np.asarray(Image.open(tmp_path / "png" / "normal_color.png").convert("RGB"))
+    # image up = +x (unwrapped row 0), left = +y (unwrapped column 0): the colours themselves
+    np.testing.assert_array_equal(image, rgb)

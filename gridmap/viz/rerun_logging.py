@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from gridmap.colors import unpack_rgb
+from gridmap.colors import is_color_layer, unpack_rgb
 from gridmap.viz.colormaps import apply_colormap, robust_range
 from gridmap.viz.geometry import (
     check_layer,
@@ -36,7 +36,6 @@ from gridmap.viz.geometry import (
 logger = logging.getLogger(__name__)
 
 #: Layers whose floats hold packed 0xRRGGBB colours rather than values.
-PACKED_COLOR_LAYERS = frozenset({"color", "colors", "rgb", "rgba"})
 
 DEFAULT_TIMELINE = "log_time"
 
@@ -97,11 +96,6 @@ def set_time(
         raise ValueError(f"unknown time kind {kind!r}; choose timestamp, duration or sequence")
 
 
-def is_packed_color_layer(layer: str) -> bool:
-    """Whether a layer of this name holds packed RGB colours (grid_map / elevation_mapping)."""
-    return layer.lower() in PACKED_COLOR_LAYERS
-
-
 def layer_colors(
     values: np.ndarray,
     layer: str,
@@ -109,7 +103,7 @@ def layer_colors(
     value_range: tuple[float, float] | None = None,
 ) -> np.ndarray:
     """RGBA uint8 for a layer's values: unpacked for colour layers, colour-mapped otherwise."""
-    if is_packed_color_layer(layer):
+    if is_color_layer(layer):
         rgba = np.empty((*values.shape, 4), dtype=np.uint8)
         rgba[..., :3] = unpack_rgb(values)
         rgba[..., 3] = np.where(np.isfinite(values), 255, 0)
@@ -160,7 +154,7 @@ def log_grid_map(  # noqa: PLR0917 - the signature replay relies on
     if value_range is not None:
         ranges.setdefault(color_layer, value_range)
     for layer in {*image_layers, color_layer} if images else {color_layer}:
-        if layer not in ranges and not is_packed_color_layer(layer):
+        if layer not in ranges and not is_color_layer(layer):
             ranges[layer] = robust_range(unwrapped_layer(grid_map, layer))
     n_vertices = 0
     if mesh:
@@ -229,7 +223,7 @@ def log_height_field(  # noqa: PLR0917 - same order as log_grid_map
         return 0
     color_layer = height_layer if color_layer is None else color_layer
     color_layer_values = unwrapped_layer(grid_map, color_layer)
-    if value_range is None and not is_packed_color_layer(color_layer):
+    if value_range is None and not is_color_layer(color_layer):
         value_range = robust_range(color_layer_values)
     color_values = color_layer_values[mesh.cells[:, 0], mesh.cells[:, 1]]
     colors = layer_colors(color_values, color_layer, colormap, value_range)
