@@ -240,9 +240,31 @@ class ElevationMapper:
         return flat, inside
 
     def _flat_layers(self) -> dict[str, np.ndarray]:
+        """The raw layers as 1-D views (the measurement update's and clean()'s input)."""
         return {name: self._raw.get(name).reshape(-1) for name in RAW_LAYERS}
 
+    def _clean(self, layers: dict[str, np.ndarray]) -> int:
+        """clean() with the configured variance limits; the number of cells over the maximum."""
+        cfg = self.config
+        return clean(
+            layers,
+            cfg.min_variance,
+            cfg.max_variance,
+            cfg.min_horizontal_variance_value,
+            cfg.max_horizontal_variance,
+        )
+
     # -- input checks -------------------------------------------------------------------------
+
+    def _transforms_ok(self, stats: UpdateStats, **transforms: np.ndarray) -> bool:
+        """False (the cloud skipped, counted) when one of the named transforms is unusable."""
+        for name, t in transforms.items():
+            problem = _transform_problem(t)
+            if problem:
+                stats.skipped = f"{name} {problem}"
+                self.summary["bad_transform"] += 1
+                return False
+        return True
 
     def _check_stamp(self, stamp: int, stats: UpdateStats) -> bool:
         """False when the stamp is older than the last update by more than time_tolerance."""
@@ -320,7 +342,6 @@ class ElevationMapper:
     def _motion_update(
         self, base_to_map: np.ndarray, covariance: np.ndarray, stamp: int, stats: UpdateStats
     ) -> None:
-        cfg = self.config
         if self.last_update_stamp is not None and stamp < self.last_update_stamp:
             return  # within time_tolerance: elevation_mapping ignores the motion update
         elevation = self._raw.get("elevation")
@@ -346,13 +367,7 @@ class ElevationMapper:
         ):
             layer = self._raw.get(name)
             layer[valid] += delta.astype(np.float32)
-        stats.cells_over_max_variance += clean(
-            self._flat_layers(),
-            cfg.min_variance,
-            cfg.max_variance,
-            cfg.min_horizontal_variance_value,
-            cfg.max_horizontal_variance,
-        )
+        stats.cells_over_max_variance += self._clean(self._flat_layers())
         stats.motion_updated = True
 
     def update_motion(self, base_to_map: Any, pose_covariance: Any, stamp: int) -> UpdateStats:
@@ -360,10 +375,7 @@ class ElevationMapper:
         stats = UpdateStats(stamp=int(stamp))
         t0 = time.perf_counter()
         pose = _as_transform(base_to_map, "base_to_map")
-        problem = _transform_problem(pose)
-        if problem:
-            stats.skipped = f"base_to_map {problem}"
-            self.summary["bad_transform"] += 1
+        if not self._transforms_ok(stats, base_to_map=pose):
             return stats
         if not self._check_stamp(int(stamp), stats):
             return stats
@@ -403,27 +415,14 @@ class ElevationMapper:
         timings = stats.timings
         sensor_cfg: SensorProcessorConfig = cfg.sensor_processor_for(source)
 
-        pts = np.asarray(points)
-        organized = pts.ndim == 3
-        if organized:
-            if pts.shape[2] < 3:
-                raise ValueError(f"organized points must be (H, W, 3), got {pts.shape}")
-            height, width = pts.shape[:2]
-            pts = pts[:, :, :3].reshape(-1, 3)
-        elif pts.ndim != 2 or pts.shape[1] < 3:
-            raise ValueError(f"points must be (N, 3) or (H, W, 3), got shape {pts.shape}")
-        else:
-            height = width = 0
-            pts = pts[:, :3]
+        pts, image_shape = _point_rows(points)
+        organized = image_shape is not None
+        height, width = image_shape or (0, 0)
         stats.points_in = len(pts)
         sensor_to_base = _as_transform(sensor_to_base, "sensor_to_base")
         base_to_map = _as_transform(base_to_map, "base_to_map")
-        for name, t in (("sensor_to_base", sensor_to_base), ("base_to_map", base_to_map)):
-            problem = _transform_problem(t)
-            if problem:
-                stats.skipped = f"{name} {problem}"
-                self.summary["bad_transform"] += 1
-                return stats
+        if not self._transforms_ok(stats, sensor_to_base=sensor_to_base, base_to_map=base_to_map):
+            return stats
         if not self._check_stamp(stamp, stats):
             return stats
         packed = _packed_colors(colors, len(pts))
@@ -444,35 +443,7 @@ class ElevationMapper:
 
         # filtering in the sensor frame
         t0 = time.perf_counter()
-        pts = pts.astype(np.float32, copy=False)
-        mask = point_filter.valid_point_mask(pts)
-        stats.points_finite = int(np.count_nonzero(mask))
-        keep_idx = None if stats.points_finite == len(pts) else np.flatnonzero(mask)
-        rows = cols = None
-        col = packed
-        if keep_idx is not None:
-            pts = pts[keep_idx]
-            col = None if packed is None else packed[keep_idx]
-        if sensor_cfg.type == "stereo":
-            flat_idx = np.arange(len(mask)) if keep_idx is None else keep_idx
-            rows, cols = np.divmod(flat_idx, width)
-        if sensor_cfg.apply_voxelgrid_filter and len(pts):
-            rgb = None if col is None else unpack_rgb(col.view(np.uint32)).astype(np.float64)
-            pix = None if rows is None else np.stack([rows, cols], axis=1)
-            pts, (rgb, pix) = point_filter.voxel_grid(
-                pts, sensor_cfg.voxelgrid_filter_size, rgb, pix
-            )
-            col = None if rgb is None else pack_rgb(np.rint(rgb).astype(np.uint8))
-            if pix is not None:
-                rows, cols = pix[:, 0], pix[:, 1]
-        stats.points_after_voxel = len(pts)
-        if sensor_cfg.type in ("structured_light", "stereo"):
-            depth = point_filter.depth_cutoff_mask(
-                pts, sensor_cfg.cutoff_min_depth, sensor_cfg.cutoff_max_depth
-            )
-            if not depth.all():
-                pts, col, rows, cols = _select(depth, pts, col, rows, cols)
-        stats.points_after_depth = len(pts)
+        pts, col, rows, cols = self._filter_sensor_frame(pts, packed, width, sensor_cfg, stats)
         timings["filtering"] = time.perf_counter() - t0
 
         # transform to the map frame
@@ -552,23 +523,58 @@ class ElevationMapper:
         timings["update"] = time.perf_counter() - t0
         stats.points_used = counts.points_used
         stats.cells_updated = counts.cells
-        stats.cells_initialized = counts.cells_initialized
-        stats.cells_fused = counts.cells_fused
-        stats.cells_ignored = counts.cells_ignored
-        stats.cells_raised = counts.cells_raised
-        stats.cells_noise = counts.cells_noise
+        for name in ("initialized", "fused", "ignored", "raised", "noise"):
+            setattr(stats, f"cells_{name}", getattr(counts, f"cells_{name}"))
 
         t0 = time.perf_counter()
-        stats.cells_over_max_variance += clean(
-            layers,
-            cfg.min_variance,
-            cfg.max_variance,
-            cfg.min_horizontal_variance_value,
-            cfg.max_horizontal_variance,
-        )
+        stats.cells_over_max_variance += self._clean(layers)
         timings["clean"] = time.perf_counter() - t0
         self._finish(stamp, stats)
         return stats
+
+    def _filter_sensor_frame(
+        self,
+        pts: np.ndarray,
+        packed: np.ndarray | None,
+        width: int,
+        sensor_cfg: SensorProcessorConfig,
+        stats: UpdateStats,
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """Invalid points, voxel grid and depth cut-offs in the sensor frame (counted in stats).
+
+        Returns the kept float32 points, their packed colours and, for the stereo model, their
+        pixel rows and columns (``width``: the organized cloud's width).
+        """
+        pts = pts.astype(np.float32, copy=False)
+        mask = point_filter.valid_point_mask(pts)
+        stats.points_finite = int(np.count_nonzero(mask))
+        keep_idx = None if stats.points_finite == len(pts) else np.flatnonzero(mask)
+        rows = cols = None
+        col = packed
+        if keep_idx is not None:
+            pts = pts[keep_idx]
+            col = None if packed is None else packed[keep_idx]
+        if sensor_cfg.type == "stereo":
+            flat_idx = np.arange(len(mask)) if keep_idx is None else keep_idx
+            rows, cols = np.divmod(flat_idx, width)
+        if sensor_cfg.apply_voxelgrid_filter and len(pts):
+            rgb = None if col is None else unpack_rgb(col.view(np.uint32)).astype(np.float64)
+            pix = None if rows is None else np.stack([rows, cols], axis=1)
+            pts, (rgb, pix) = point_filter.voxel_grid(
+                pts, sensor_cfg.voxelgrid_filter_size, rgb, pix
+            )
+            col = None if rgb is None else pack_rgb(np.rint(rgb).astype(np.uint8))
+            if pix is not None:
+                rows, cols = pix[:, 0], pix[:, 1]
+        stats.points_after_voxel = len(pts)
+        if sensor_cfg.type in ("structured_light", "stereo"):
+            depth = point_filter.depth_cutoff_mask(
+                pts, sensor_cfg.cutoff_min_depth, sensor_cfg.cutoff_max_depth
+            )
+            if not depth.all():
+                pts, col, rows, cols = _select(depth, pts, col, rows, cols)
+        stats.points_after_depth = len(pts)
+        return pts, col, rows, cols
 
     def _finish(self, stamp: int, stats: UpdateStats) -> None:
         if self.last_update_stamp is None or stamp > self.last_update_stamp:
@@ -734,7 +740,21 @@ def _transform_points(
     return out
 
 
+def _point_rows(points: Any) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """(N, 3) rows of an (N, ≥3) or organized (H, W, ≥3) cloud, and (H, W) (None if flat)."""
+    pts = np.asarray(points)
+    if pts.ndim == 3:
+        if pts.shape[2] < 3:
+            raise ValueError(f"organized points must be (H, W, 3), got {pts.shape}")
+        height, width = pts.shape[:2]
+        return pts[:, :, :3].reshape(-1, 3), (int(height), int(width))
+    if pts.ndim != 2 or pts.shape[1] < 3:
+        raise ValueError(f"points must be (N, 3) or (H, W, 3), got shape {pts.shape}")
+    return pts[:, :3], None
+
+
 def _select(mask: np.ndarray, *arrays: np.ndarray | None) -> list[np.ndarray | None]:
+    """``a[mask]`` of each array (None stays None)."""
     return [None if a is None else a[mask] for a in arrays]
 
 
