@@ -71,19 +71,16 @@ def voxel_grid(
     else:  # enormous extent: unique rows instead of packed keys
         _, inverse, counts = np.unique(ijk, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.ravel()
+    averaged = [None if e is None else _voxel_means(e, inverse, counts) for e in extra]
+    return _voxel_means(pts, inverse, counts).astype(np.float32), averaged
+
+
+def _voxel_means(values: np.ndarray, inverse: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Per-voxel mean (float64) of per-point ``values`` (N, ...); point k is in ``inverse[k]``."""
+    arr = np.asarray(values, dtype=np.float64)
+    flat = arr.reshape(len(arr), -1)
     m = len(counts)
-    out = np.empty((m, 3), dtype=np.float64)
-    for axis in range(3):
-        out[:, axis] = np.bincount(inverse, pts[:, axis], minlength=m) / counts
-    averaged: list[np.ndarray | None] = []
-    for e in extra:
-        if e is None:
-            averaged.append(None)
-            continue
-        arr = np.asarray(e, dtype=np.float64)
-        flat = arr.reshape(len(arr), -1)
-        res = np.empty((m, flat.shape[1]), dtype=np.float64)
-        for k in range(flat.shape[1]):
-            res[:, k] = np.bincount(inverse, flat[:, k], minlength=m) / counts
-        averaged.append(res.reshape((m, *arr.shape[1:])))
-    return out.astype(np.float32), averaged
+    out = np.empty((m, flat.shape[1]), dtype=np.float64)
+    for k in range(flat.shape[1]):
+        out[:, k] = np.bincount(inverse, flat[:, k], minlength=m) / counts
+    return out.reshape((m, *arr.shape[1:]))
