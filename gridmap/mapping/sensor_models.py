@@ -24,6 +24,7 @@ Sensor noise models (elevation_mapping's names):
 
 from __future__ import annotations
 
+import difflib
 from typing import Any
 
 import numpy as np
@@ -111,8 +112,6 @@ def sensor_preset(name: str) -> dict[str, Any]:
     """A copy of the preset ``name`` (case-insensitive) as flat ``sensor_processor/*`` keys."""
     key = name.lower().removesuffix(".yaml")
     if key not in SENSOR_PRESETS:
-        import difflib
-
         close = difflib.get_close_matches(key, SENSOR_PRESETS, n=3, cutoff=0.4)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         raise ConfigError(
@@ -161,8 +160,7 @@ def sensor_noise(
         np.square(sigma_n, out=sigma_n)
         return sigma_l, sigma_n
     if cfg.type == "laser":
-        distance = np.sqrt(np.einsum("ij,ij->i", pts, pts, dtype=np.float64))
-        sigma_l = cfg.beam_constant + cfg.beam_angle * distance
+        sigma_l = cfg.beam_constant + cfg.beam_angle * _ranges(pts)
         return sigma_l * sigma_l, np.full(n, cfg.min_radius**2)
     if cfg.type == "stereo":
         if pixel_rows is None or pixel_cols is None or image_height is None:
@@ -177,10 +175,14 @@ def sensor_noise(
             0.5 * image_height - np.asarray(pixel_rows, dtype=np.float64),
         )
         disparity_variance = (cfg.p_5 * disparity + cfg.p_2) * radial + cfg.p_1
-        distance = np.sqrt(np.einsum("ij,ij->i", pts, pts, dtype=np.float64))
-        sigma_l = cfg.lateral_factor * distance
+        sigma_l = cfg.lateral_factor * _ranges(pts)
         return sigma_l * sigma_l, jac * jac * disparity_variance
     raise ConfigError(f"unknown sensor_processor/type {cfg.type!r}")
+
+
+def _ranges(points: np.ndarray) -> np.ndarray:
+    """Distance of each (N, 3) point from the sensor origin (float64)."""
+    return np.sqrt(np.einsum("ij,ij->i", points, points, dtype=np.float64))
 
 
 def sensor_height_variance(
