@@ -21,6 +21,7 @@ padded layers, taken in blocks of rows, instead of gathers.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.special import ndtr
@@ -93,7 +94,11 @@ def weighted_quantile_rows(
     return np.where(single, first, out)
 
 
-def _ellipses(sx: np.ndarray, sy: np.ndarray, sxy: np.ndarray, resolution: float):
+_Ellipses = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_Weights = tuple[np.ndarray, np.ndarray]  # (weight, inside) per offset (and cell)
+
+
+def _ellipses(sx: np.ndarray, sy: np.ndarray, sxy: np.ndarray, resolution: float) -> _Ellipses:
     """Semi-axes, cos/sin of the rotation and standard deviations of the cells' ellipses."""
     if not sxy.any():  # axis-aligned (no xy covariance): skip the trigonometry
         x_major = sx >= sy
@@ -217,7 +222,16 @@ def _offset_grid(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
     return di.ravel(), dj.ravel()
 
 
-def _fuse_uniform(gx, gy, centres, pad, cell, grids, r, result) -> None:  # noqa: PLR0917
+def _fuse_uniform(  # noqa: PLR0917
+    gx: int,
+    gy: int,
+    centres: np.ndarray,
+    pad: int,
+    cell: _CellEllipses,
+    grids: dict[str, np.ndarray],
+    r: float,
+    result: FusedLayers,
+) -> None:
     """Every centre has the same ellipse: stacks of shifted windows instead of gathers.
 
     Processed in blocks of whole rows; the centres of a block are its cells in row-major order
@@ -260,6 +274,9 @@ def _fuse_uniform(gx, gy, centres, pad, cell, grids, r, result) -> None:  # noqa
 
 @dataclass
 class _CellEllipses:
+    """Per fused cell (or one for all): ellipse semi-axes, rotation, axis standard deviations
+    and the horizontal covariance it came from."""
+
     semi_a: np.ndarray
     semi_b: np.ndarray
     cos_t: np.ndarray
@@ -276,7 +293,9 @@ def _mass(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return ndtr(hi) - ndtr(lo)
 
 
-def _offset_weights(sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEllipses, r: float):
+def _offset_weights(
+    sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEllipses, r: float
+) -> _Weights:
     """Weights (0 outside the ellipse) of the offsets: (S, 1) when shared by all cells, else
     (S, M)."""
     shared = (
@@ -295,8 +314,8 @@ def _offset_weights(sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEll
         au, av = np.abs(u), np.abs(v)
         s1 = e.sd1[None, cells]
         s2 = e.sd2[None, cells]
-        p1 = ndtr((au + half) / s1) - ndtr((au - half) / s1)
-        p2 = ndtr((av + half) / s2) - ndtr((av - half) / s2)
+        p1 = _mass((au - half) / s1, (au + half) / s1)
+        p2 = _mass((av - half) / s2, (av + half) / s2)
         weight = np.maximum(MINIMAL_WEIGHT, p1 * p2)
         return np.where(inside, weight, 0.0), inside
     if not e.sxy[sel].any():
@@ -331,7 +350,9 @@ def _half_offsets(dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return first, mirror.ravel()
 
 
-def _separable_weights(sel, dx, dy, e: _CellEllipses, r: float):
+def _separable_weights(
+    sel: np.ndarray, dx: np.ndarray, dy: np.ndarray, e: _CellEllipses, r: float
+) -> _Weights:
     """Axis-aligned ellipses: weight = p_x(|dx|)·p_y(|dy|), Φ evaluated once per distance."""
     half = 0.5 * r
     sdx = np.sqrt(e.sx[sel])[None, :]
@@ -348,7 +369,13 @@ def _separable_weights(sel, dx, dy, e: _CellEllipses, r: float):
     return np.where(inside, weight, 0.0), inside
 
 
-def _fuse_stacks(weight, stacks, where, result, shape=None) -> None:
+def _fuse_stacks(
+    weight: np.ndarray,
+    stacks: dict[str, np.ndarray],
+    where: tuple[Any, Any],
+    result: FusedLayers,
+    shape: tuple[int, int] | None = None,
+) -> None:
     """Fuse cells from their (offsets S, cells M) stacks; write them to ``result[where]``.
 
     ``weight``: (S, 1) shared by all cells or (S, M) (0 outside a cell's ellipse); ``stacks``:
@@ -471,12 +498,11 @@ def _packed_quantile(
     w: np.ndarray,
     valid: np.ndarray,
     prob: float,
-    shared_weight: np.ndarray | None = None,
 ) -> np.ndarray:
     """weighted_quantile_rows for (S, M) columns, sorting integer keys with the row packed in.
 
     Values are quantized to (max − min)/2^42 (~1e-13 of the range), which only matters for
-    ties. ``shared_weight`` (S,) is the weight of each offset when all cells share it.
+    ties.
     """
     s, m = values.shape
     bits = max(1, int(s - 1).bit_length())
@@ -498,10 +524,7 @@ def _packed_quantile(
     key = np.ascontiguousarray(key.T)  # back to (S, M)
     src = key & (2**bits - 1)
     key >>= bits
-    if shared_weight is not None:
-        ws = np.where(key < 2**_VALUE_BITS, shared_weight[src], 0.0)
-    else:
-        ws = np.take_along_axis(w, src, axis=0)
+    ws = np.take_along_axis(w, src, axis=0)
     cum = np.cumsum(ws, axis=0)
     ties = key[1:] == key[:-1]
     if ties.any():  # equal values merge: each takes the cumulative weight of the last
