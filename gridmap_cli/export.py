@@ -8,14 +8,14 @@ import math
 import re
 from collections.abc import Iterator, Sequence
 from contextlib import ExitStack
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import click
 
 from gridmap.colors import is_color_layer
-from gridmap.errors import ConfigError, GridMapError, LogReadError, OutputError
+from gridmap.errors import ConfigError, LogReadError, OutputError
 
 logger = logging.getLogger(__name__)
 
@@ -32,11 +32,14 @@ class _Selection:
 
     @property
     def last(self) -> int:
+        """The highest selected index (reading can stop after it)."""
         return max(self.indices)
 
 
 @dataclass
 class _Outputs:
+    """The requested outputs and their settings, with the count of what was written."""
+
     png: Path | None
     png_mode: str
     colormap: str
@@ -49,7 +52,13 @@ class _Outputs:
     value_min: float | None
     value_max: float | None
     overwrite: bool
-    written: dict[str, int] = field(default_factory=dict)
+    written: dict[str, int] = field(default_factory=dict)  # output kind → files/messages
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any]) -> _Outputs:
+        """The output options of the command (each field is the option of the same name)."""
+        names = [f.name for f in fields(cls) if f.name != "written"]
+        return cls(**{name: options[name] for name in names})
 
 
 def _parse_selection(
@@ -84,10 +93,12 @@ def _parse_selection(
 
 
 def _messages(count: int) -> str:
+    """``"1 message"`` / ``"N messages"``."""
     return "1 message" if count == 1 else f"{count} messages"
 
 
 def _safe_name(layer: str) -> str:
+    """A layer name usable as a file name (runs of other characters → ``_``)."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", layer).strip("_") or "layer"
 
 
@@ -161,10 +172,8 @@ def _select_layers(grid_map: Any, layers: Sequence[str], source: str) -> Any:
 def _load_filters(path: Path | None) -> Any:
     if path is None:
         return None
-    try:
-        from gridmap.filters import FilterChain  # type: ignore[attr-defined]
-    except ImportError:
-        from gridmap.filters.chain import FilterChain
+    from gridmap.filters import FilterChain
+
     return FilterChain.from_yaml(path)
 
 
@@ -507,20 +516,7 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
       gridmap export run_ros2 --range -10: --npz m.npz  the last 10 maps as NumPy arrays
       gridmap export terrain.png --resolution 0.03 --min 0 --max 1 --bag terrain.bag
     """
-    outputs = _Outputs(
-        png=options["png"],
-        png_mode=options["png_mode"],
-        colormap=options["colormap"],
-        bag=options["bag"],
-        storage=options["storage"],
-        occupancy_grid=options["occupancy_grid"],
-        pointcloud=options["pointcloud"],
-        foxglove_grid=options["foxglove_grid"],
-        npz=options["npz"],
-        value_min=options["value_min"],
-        value_max=options["value_max"],
-        overwrite=options["overwrite"],
-    )
+    outputs = _Outputs.from_options(options)
     if outputs.png is None and outputs.bag is None and outputs.npz is None:
         raise click.UsageError("nothing to export: give --png DIR, --bag PATH and/or --npz PATH")
     extras = outputs.occupancy_grid or outputs.pointcloud or outputs.foxglove_grid
@@ -539,8 +535,6 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
             what = _export_log(list(log), options, outputs, chain)
     except KeyError as error:
         raise ConfigError(f"no layer {error}") from None
-    except GridMapError:
-        raise
     _report(what, outputs)
 
 
