@@ -35,6 +35,7 @@ _UINT8 = 1  # foxglove PackedElementField.UINT8
 
 
 def _finite_range(values: np.ndarray) -> tuple[float, float]:
+    """(min, max) of the finite values; (0, 1) when there are none."""
     finite = values[np.isfinite(values)]
     if finite.size == 0:
         return 0.0, 1.0
@@ -216,11 +217,8 @@ def to_point_cloud(
         if name == point_layer:
             field_names += ["x", "y", "z"]
             columns += [x, y, z]
-        elif name == "color":
-            field_names.append("rgb")
-            columns.append(grid_map.get(name))
         else:
-            field_names.append(name)
+            field_names.append("rgb" if name == "color" else name)
             columns.append(grid_map.get(name))
     if len(set(field_names)) != len(field_names):
         raise MessageConversionError(f"layer names collide with point fields: {field_names}")
