@@ -81,7 +81,7 @@ _TURBO = (
     "7a0403"
 )
 
-COLORMAPS: dict[str, str] = {"viridis": "".join(_VIRIDIS), "turbo": "".join(_TURBO)}
+COLORMAPS: dict[str, str] = {"viridis": _VIRIDIS, "turbo": _TURBO}
 
 # OpenCV's fixed-point BGR2GRAY weights (R, G, B) with a 15-bit shift, used for 8 and 16 bits.
 _GREY_WEIGHTS = (9798, 19235, 3735)
