@@ -226,12 +226,14 @@ class _Exporter:
         self._make_folder(self.out.png)
 
     def _make_folder(self, folder: Path) -> None:
+        """Create the PNG folder and its parents, remembering the new ones for rollback."""
+        from gridmap.io.writer import folder_problem
+
         missing = [p for p in (folder, *folder.parents) if not p.exists()]
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as error:
-            blocker = next((p for p in folder.parents if p.exists() and not p.is_dir()), None)
-            reason = f"{blocker} is not a folder" if blocker else error.strerror or str(error)
+            reason = folder_problem(folder, error)
             raise OutputError(f"{folder}: cannot create the PNG folder ({reason})") from None
         self.created.extend(reversed(missing))
 

@@ -101,7 +101,14 @@ def check_output(
     return target
 
 
+def folder_problem(path: Path, error: OSError) -> str:
+    """Why a folder for ``path`` could not be made: a parent that is a file, else the OS error."""
+    blocker = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+    return f"{blocker} is not a folder" if blocker else error.strerror or str(error)
+
+
 def _remove(path: Path) -> None:
+    """Delete a file, link or folder tree if it is there."""
     if path.is_dir() and not path.is_symlink():
         shutil.rmtree(path, ignore_errors=True)
     elif path.exists() or path.is_symlink():
@@ -134,13 +141,13 @@ def _commit(tmp: Path, target: Path, overwrite: bool) -> None:
 
 
 def _temporary_folder(target: Path) -> Path:
+    """A new hidden folder beside ``target`` (its parents created) for the partial output."""
     parent = target.parent if str(target.parent) else Path()
     try:
         parent.mkdir(parents=True, exist_ok=True)
         return Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=parent))
     except OSError as error:
-        blocker = next((p for p in target.parents if p.exists() and not p.is_dir()), None)
-        reason = f"{blocker} is not a folder" if blocker else error.strerror or str(error)
+        reason = folder_problem(target, error)
         raise OutputError(f"{target}: cannot write here ({reason})") from None
 
 
