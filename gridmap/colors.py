@@ -25,10 +25,10 @@ def pack_rgb(rgb: ArrayLike) -> np.ndarray:
 
 def unpack_rgb(values: ArrayLike) -> np.ndarray:
     """(..., 3) uint8 RGB of packed colours: float32 layer values (NaN cells give black) or
-    their uint32 bit patterns."""
+    their bit patterns as integers (PointCloud2 ``rgb`` fields)."""
     values = np.asarray(values)
-    if values.dtype == np.uint32:
-        bits = values
+    if np.issubdtype(values.dtype, np.integer):
+        bits = values.astype(np.uint32, copy=False)
         empty = None
     else:
         values = np.ascontiguousarray(values, dtype=np.float32)

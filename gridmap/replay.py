@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from gridmap.colors import is_color_layer
 from gridmap.errors import ConfigError, GridMapError, LogReadError
 from gridmap.io.poses import PoseTrack
 from gridmap.io.transforms import TransformBuffer, TransformLookupError
@@ -939,8 +940,8 @@ class Replay:
             values = grid_map.get(layer)
             if not np.isfinite(values).any():
                 continue
-            if layer == "color":
-                save_layer_png(grid_map, layer, folder / "color.png", mode="rgb", overwrite=True)
+            if is_color_layer(layer):
+                save_layer_png(grid_map, layer, folder / f"{layer}.png", mode="rgb", overwrite=True)
                 continue
             save_layer_png(
                 grid_map,

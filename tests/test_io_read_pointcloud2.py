@@ -13,9 +13,7 @@ from hypothesis import strategies as st
 from gridmap.errors import MessageConversionError
 from gridmap.io.pointcloud2 import (
     array_to_pointcloud2,
-    pack_rgb,
     pointcloud2_to_array,
-    unpack_rgb,
 )
 from gridmap.io.reader import open_log
 from gridmap.io.typestore import get_typestore
@@ -110,13 +108,6 @@ def test_organized_cloud_with_nans_zeros_and_row_padding(store) -> None:
     assert (cloud.height, cloud.width) == (4, 5)
     kept = pointcloud2_to_array(msg, remove_nans=False, remove_zeros=False)
     assert len(kept) == 20
-
-
-def test_rgb_helpers() -> None:
-    rgb = np.array([[255, 0, 0], [1, 2, 3], [0, 0, 255]], dtype=np.uint8)
-    packed = pack_rgb(rgb)
-    np.testing.assert_array_equal(packed, [0xFF0000, 0x010203, 0x0000FF])
-    np.testing.assert_array_equal(unpack_rgb(packed), rgb)
 
 
 def test_rgba_float_field_and_separate_channels() -> None:

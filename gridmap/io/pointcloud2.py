@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike
 
+from gridmap.colors import pack_rgb, unpack_rgb
 from gridmap.errors import GridMapError, LogReadError, MessageConversionError
 from gridmap.io.typestore import make_header, time_to_ns
 
@@ -78,20 +79,6 @@ class PointCloud:
         if self.colors is None:
             return None
         return unpack_rgb(self.colors)
-
-
-def unpack_rgb(colors: ArrayLike) -> np.ndarray:
-    """Packed 0xRRGGBB uint32 values → (N, 3) uint8 array."""
-    packed = np.asarray(colors, dtype=np.uint32)
-    return np.stack([(packed >> 16) & 0xFF, (packed >> 8) & 0xFF, packed & 0xFF], axis=-1).astype(
-        np.uint8
-    )
-
-
-def pack_rgb(rgb: ArrayLike) -> np.ndarray:
-    """(N, 3) uint8 (or 0..255 integers) → packed 0xRRGGBB uint32 values."""
-    values = np.asarray(rgb).astype(np.uint32)
-    return (values[..., 0] << 16) | (values[..., 1] << 8) | values[..., 2]
 
 
 def pointcloud2_dtype(msg: Any) -> np.dtype:
@@ -399,7 +386,7 @@ def _colors(
     for triple in _CHANNEL_FIELDS:
         if all(c in names for c in triple):
             channels = [_channel_to_uint8(column(c)) for c in triple]
-            return pack_rgb(np.stack(channels, axis=-1)), triple
+            return pack_rgb(np.stack(channels, axis=-1)).view(np.uint32), triple
     return None, ()
 
 
@@ -461,7 +448,7 @@ def array_to_pointcloud2(
     if colors is not None:
         packed = np.asarray(colors)
         if packed.ndim >= 2 and packed.shape[-1] == 3:
-            packed = pack_rgb(packed.reshape(-1, 3))
+            packed = pack_rgb(packed.reshape(-1, 3)).view(np.uint32)
         packed = packed.reshape(-1).astype(np.uint32)
         _check_length(color_field, packed, count)
         columns.append((color_field, packed, np.dtype(order + "u4")))
