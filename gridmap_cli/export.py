@@ -19,7 +19,6 @@ from gridmap.errors import ConfigError, LogReadError, OutputError
 
 logger = logging.getLogger(__name__)
 
-IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"}
 GRID_MAP_MSGTYPE = "grid_map_msgs/msg/GridMap"
 
 
@@ -524,6 +523,8 @@ def export(log: tuple[Path, ...], **options: Any) -> None:
     extras = outputs.occupancy_grid or outputs.pointcloud or outputs.foxglove_grid
     if extras and outputs.bag is None:
         raise click.UsageError("--occupancy-grid, --pointcloud and --foxglove-grid need --bag")
+    from gridmap.io.images import IMAGE_SUFFIXES
+
     is_image = len(log) == 1 and log[0].suffix.lower() in IMAGE_SUFFIXES
     _check_numbers(options, is_image)
     _check_not_inputs(outputs, log)

@@ -59,12 +59,12 @@ def info(log: tuple[Path, ...], msg_path: tuple[Path, ...], no_details: bool) ->
         click.echo(format_log_info(reader, details=not no_details))
 
 
-_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
-
-
 def _summaries() -> dict[str, Any]:
+    """File suffix → summary function for the inputs that are files, not logs."""
+    from gridmap.io.images import IMAGE_SUFFIXES
+
     clouds = dict.fromkeys((".pcd", ".ply"), _cloud_file_summary)
-    return {**clouds, **dict.fromkeys(_IMAGE_SUFFIXES, _image_summary)}
+    return {**clouds, **dict.fromkeys(IMAGE_SUFFIXES, _image_summary)}
 
 
 def format_log_info(reader: Any, details: bool = True) -> str:

@@ -33,6 +33,9 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
+#: File suffixes the CLI treats as images (read through Pillow) rather than logs.
+IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"})
+
 ImageMode = Literal["grey8", "grey16", "color", "rgb"]
 #: grey16/grey8: values as grey levels; color: values through a colormap; rgb: the packed
 #: colours of a colour layer (``color``) as they are.
