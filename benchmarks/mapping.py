@@ -18,11 +18,13 @@ import argparse  # noqa: E402
 import math  # noqa: E402
 import time  # noqa: E402
 import types  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.special import ndtr  # noqa: E402
 
+from gridmap.grid_map import GridMap  # noqa: E402
 from gridmap.mapping import ElevationMapper, MappingConfig, sensor_preset  # noqa: E402
 from gridmap.mapping import mapper as mapper_module  # noqa: E402
 from gridmap.mapping.fusion import UNCERTAINTY_FACTOR  # noqa: E402
@@ -49,7 +51,10 @@ def camera_frame(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return pts.reshape(HEIGHT, WIDTH, 3).astype(np.float32), sensor_to_base
 
 
-def median_time(fn, repeats: int, clock=time.perf_counter) -> float:
+def median_time(
+    fn: Callable[[], object], repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> float:
+    """Median seconds of ``repeats`` calls of ``fn`` measured with ``clock``."""
     times = []
     for _ in range(repeats):
         t0 = clock()
@@ -62,7 +67,14 @@ def median_time(fn, repeats: int, clock=time.perf_counter) -> float:
 # straightforward numpy reference: same rule, plainly written (float64, lexsort, unique)
 
 
-def reference_add(mapper: ElevationMapper, points, sensor_to_base, base_to_map, stamp_s) -> None:
+def reference_add(
+    mapper: ElevationMapper,
+    points: np.ndarray,
+    sensor_to_base: np.ndarray,
+    base_to_map: np.ndarray,
+    stamp_s: float,
+) -> None:
+    """The measurement update of one structured-light frame, plainly written (no pose noise)."""
     cfg = mapper.config
     sp = cfg.sensor_processor
     m = mapper.raw_map
@@ -109,7 +121,7 @@ def reference_add(mapper: ElevationMapper, points, sensor_to_base, base_to_map, 
     v[v > cfg.max_variance] = np.inf
 
 
-def reference_fuse(m) -> np.ndarray:
+def reference_fuse(m: GridMap) -> np.ndarray:
     """Per-cell loop, numpy inside (the straightforward port of ElevationMap::fuse)."""
     e = m.get_unwrapped("elevation")
     hvx = m.get_unwrapped("horizontal_variance_x")
@@ -137,6 +149,7 @@ def reference_fuse(m) -> np.ndarray:
 
 
 def main() -> None:
+    """Time add_point_cloud by stage, the fusion and the visibility clean-up; print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
@@ -157,7 +170,7 @@ def main() -> None:
     mapper.add_point_cloud(frame, 0, sensor_to_base, base, cov)  # a prior: the fused path
     stamp = [1]
 
-    def run_frames(clock) -> tuple[dict[str, float], float, Any]:
+    def run_frames(clock: Callable[[], float]) -> tuple[dict[str, float], float, Any]:
         """Median stage and total times of add_point_cloud with ``clock``."""
         saved = mapper_module.time
         mapper_module.time = types.SimpleNamespace(perf_counter=clock)
@@ -200,7 +213,7 @@ def main() -> None:
     ref_mapper.add_point_cloud(frame, 0, sensor_to_base, base, cov)
     ref_stamp = [1]
 
-    def ref_call():
+    def ref_call() -> None:
         ref_stamp[0] += 50_000_000
         reference_add(ref_mapper, frame, sensor_to_base, base, ref_stamp[0] * 1e-9)
 
