@@ -688,7 +688,7 @@ class ElevationMapper:
         fused.set_unwrapped("color", result.color)
         if want_var and result.variance is not None:
             fused.set_unwrapped("variance", result.variance)
-        if position is not None and hasattr(fused, "get_submap"):
+        if position is not None:
             return fused.get_submap(position, length)
         return fused
 

@@ -38,7 +38,12 @@ def reduced_covariance(rotation: np.ndarray, covariance: np.ndarray) -> np.ndarr
     return jac @ covariance @ jac.T
 
 
+# [e_z]×: the cross product with the z axis as a matrix
+_SKEW_Z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+
 def _yaw_rotation(yaw: float) -> np.ndarray:
+    """Rotation about z by ``yaw``."""
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -81,8 +86,7 @@ class RobotMotionMapUpdater:
         prev_r = self.previous_pose[:3, :3]
         v_delta = prev_r.T @ (pose[:3, 3] - self.previous_pose[:3, 3])
         f = np.eye(4)
-        skew_z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-        f[:3, 3] = skew_z @ r_tilde @ v_delta
+        f[:3, 3] = _SKEW_Z @ r_tilde @ v_delta
         g_inv = np.eye(4)
         g_inv[:3, :3] = r_tilde.T
         rel = g_inv @ (reduced - f @ self.previous_reduced @ f.T) @ g_inv.T
