@@ -990,9 +990,7 @@ class Replay:
             self.mapper = ElevationMapper(cfg)
             self.source_topics = {s.topic for s in cfg.input_sources if s.topic}
             if opts.filters is not None:
-                from gridmap.filters import FilterChain
-
-                self.filters = FilterChain.from_yaml(opts.filters)
+                self.filters = _load_filter_chain(opts.filters, cfg)
             start_ns = None if opts.start is None else reader.start_time + int(opts.start * _NS)
             end_ns = None if opts.end is None else reader.start_time + int(opts.end * _NS)
             summary.frames_total = sum(reader.topics[t].count for t in clouds)
@@ -1146,6 +1144,22 @@ def decimated_cloud(msg: Any, step: int) -> Any:
         fields=[],
         source="PointCloud2",
     )
+
+
+def _load_filter_chain(path: Path | str, cfg: Any) -> Any:
+    """The chain of ``path``, checked against the fused map's layers before any cloud is read
+    (a filter reading a layer the fused map never has would fail on every map); the error is
+    cut to its first line (PyYAML's messages span several)."""
+    from gridmap.errors import FilterError
+    from gridmap.filters import FilterChain
+    from gridmap.mapping.mapper import FUSED_LAYERS
+
+    layers = [*FUSED_LAYERS, *(["variance"] if cfg.compute_fused_variance else [])]
+    try:
+        return FilterChain.from_yaml(path, layers=layers)
+    except FilterError as error:
+        lines = str(error).strip().splitlines()
+        raise FilterError(lines[0] if lines else f"{path}: bad filter chain") from None
 
 
 def _nice_up(value: float) -> float:

@@ -167,13 +167,20 @@ def test_unknown_cloud_topic_lists_the_known_ones(tmp_path):
     assert "/nope" in out and "/camera/depth/points" in out
 
 
-def test_failing_filter_chain_records_the_unfiltered_map(tmp_path):
-    chain = tmp_path / "broken.yaml"
+def test_failing_filter_chain_records_the_unfiltered_map(tmp_path, monkeypatch):
+    from gridmap.errors import FilterError
+    from gridmap.filters import FilterChain
+
+    def fail(self, grid_map):
+        raise FilterError("broken: failed at run time")
+
+    monkeypatch.setattr(FilterChain, "update", fail)
+    chain = tmp_path / "chain.yaml"
     chain.write_text(
         "grid_map_filters:\n"
-        "  - name: broken\n"
-        "    type: gridMapFilters/MathExpressionFilter\n"
-        "    params: {output_layer: out, expression: no_such_layer + 1}\n"
+        "  - name: smooth\n"
+        "    type: gridMapFilters/MeanInRadiusFilter\n"
+        "    params: {input_layer: elevation, output_layer: out, radius: 0.06}\n"
     )
     code, out = run("--filters", str(chain), "--bag", str(tmp_path / "out.bag"))
     assert code == 0, out
@@ -183,6 +190,38 @@ def test_failing_filter_chain_records_the_unfiltered_map(tmp_path):
         *_, (_, _, raw) = reader.messages([connection])
         layers = list(reader.deserialize(raw, connection.msgtype).layers)
     assert "elevation" in layers and "out" not in layers
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        "{output_layer: out, expression: no_such_layer + 1}",
+        "{input_layer: no_such_layer, output_layer: out}",
+    ],
+)
+def test_filter_reading_a_layer_the_fused_map_lacks_is_refused_before_replay(tmp_path, params):
+    kind = "MathExpressionFilter" if "expression" in params else "DuplicationFilter"
+    chain = tmp_path / "chain.yaml"
+    chain.write_text(
+        f"grid_map_filters:\n  - name: broken\n    type: gridMapFilters/{kind}\n"
+        f"    params: {params}\n"
+    )
+    target = tmp_path / "out.bag"
+    code, out = run("--filters", str(chain), "--bag", str(target))
+    assert code == 1
+    lines = [line for line in out.splitlines() if line.startswith("Error:")]
+    assert len(lines) == 1 and "chain.yaml" in lines[0] and "no_such_layer" in lines[0]
+    assert "frames:" not in out  # refused before any cloud was mapped
+    assert not target.exists()
+
+
+def test_filter_chain_with_bad_yaml_is_one_line_naming_the_file(tmp_path):
+    chain = tmp_path / "chain.yaml"
+    chain.write_text("grid_map_filters: [1, 2\n")
+    code, out = run("--filters", str(chain))
+    assert code == 1
+    assert out.strip().count("\n") == 0, out
+    assert out.startswith("Error: ") and "chain.yaml" in out and "YAML" in out
 
 
 def test_working_filter_chain_adds_its_layer(tmp_path):
