@@ -1045,6 +1045,8 @@ class Replay:
                 if not summary.useful:
                     # Raising inside the stack discards the partial outputs.
                     if interrupted:
+                        if self.bag is not None:  # it would keep an empty bag on Ctrl-C
+                            self.bag.finalize_on_interrupt = False
                         raise KeyboardInterrupt
                     self._explain_nothing_used(reader, clouds)
                 if self.last_fuse_stamp == self.last_stamp and summary.fused_map is not None:

@@ -243,6 +243,11 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
         raise click.ClickException(
             "interrupted; the outputs hold the frames mapped before the interruption"
         ) from None
+    except KeyboardInterrupt:
+        # Before the first frame was mapped: the replay removed its partial outputs.
+        raise click.ClickException(
+            "interrupted before any frame was mapped; no output was written"
+        ) from None
     if progress is None:
         for line in summary.warnings:
             click.echo(f"warning: {line}", err=True)

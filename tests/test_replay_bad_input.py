@@ -399,3 +399,19 @@ def test_output_named_like_the_input_is_refused_even_with_overwrite(tmp_path: Pa
     assert "would replace the input" in result.output
     assert "Traceback" not in result.output
     assert log.read_bytes() == SAMPLE.read_bytes()
+
+
+def test_interrupt_before_the_first_frame_says_nothing_was_written(tmp_path, monkeypatch):
+    import gridmap_cli.replay as replay_cli
+
+    def interrupt(self, frames_done: int) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(replay_cli.ConsoleProgress, "update", interrupt)
+    out_bag, out_png = tmp_path / "out.bag", tmp_path / "png"
+    result = CliRunner().invoke(cli, ["replay", "--bag", str(out_bag), "--png", str(out_png)])
+    assert result.exit_code == 1
+    assert "no output was written" in result.output
+    assert "complete" not in result.output
+    assert not out_bag.exists() and not out_png.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no temporary leftovers
