@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from gridmap.colors import is_color_layer
-from gridmap.errors import ConfigError, GridMapError, LogReadError
+from gridmap.errors import ConfigError, GridMapError, LogReadError, OutputError
 from gridmap.io.poses import PoseTrack
 from gridmap.io.transforms import TransformBuffer, TransformLookupError
 from gridmap.io.typestore import time_to_ns
@@ -579,8 +579,22 @@ class Replay:
         self.bag = None
         self.png_dir: Path | None = None
         for option, target in (("--rrd", opts.rrd), ("--bag", opts.bag), ("--png", opts.png)):
-            if target is not None:
-                check_output(target, opts.overwrite, inputs=self.input_paths, option=option)
+            if target is None:
+                continue
+            folder = option == "--png" and Path(target).is_dir()
+            if folder and not opts.overwrite and any(Path(target).iterdir()):
+                raise OutputError(
+                    f"{target} is a folder with files in it; pass --overwrite to replace the "
+                    "images of the same names there (its other files are kept)"
+                )
+            check_output(
+                target,
+                # An existing PNG folder keeps its other files (see _png_output).
+                opts.overwrite or folder,
+                inputs=self.input_paths,
+                option=option,
+                replaces_folder=not folder,
+            )
         if opts.rrd is not None:
             from gridmap.viz import new_recording, replay_blueprint
 
@@ -612,7 +626,7 @@ class Replay:
             self.bag.add_topic("/elevation_map", "grid_map_msgs/msg/GridMap")
             self.summary.outputs["bag"] = Path(opts.bag)
         if opts.png is not None:
-            self.png_dir = stack.enter_context(atomic_output(opts.png, opts.overwrite))
+            self.png_dir = stack.enter_context(_png_output(Path(opts.png), opts.overwrite))
             self.png_dir.mkdir(parents=True, exist_ok=True)
             self.summary.outputs["png"] = Path(opts.png)
 
@@ -1146,6 +1160,33 @@ def decimated_cloud(msg: Any, step: int) -> Any:
         fields=[],
         source="PointCloud2",
     )
+
+
+@contextlib.contextmanager
+def _png_output(target: Path, overwrite: bool) -> Iterator[Path]:
+    """A temporary folder for the PNGs of ``target``. A new ``target`` is moved into place
+    whole; into an existing folder the images are moved one by one at the end, replacing only
+    files of the same names (--overwrite must not delete a user's other files there)."""
+    import shutil
+    import tempfile
+
+    from gridmap.io.writer import atomic_output
+
+    if not target.is_dir():
+        with atomic_output(target, overwrite) as tmp:
+            yield tmp
+        return
+    holder = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=target.parent))
+    tmp = holder / target.name
+    try:
+        yield tmp
+        for item in sorted(tmp.iterdir()) if tmp.is_dir() else ():
+            dest = target / item.name
+            if dest.is_dir() and not dest.is_symlink():
+                shutil.rmtree(dest)
+            item.replace(dest)
+    finally:
+        shutil.rmtree(holder, ignore_errors=True)
 
 
 def _load_filter_chain(path: Path | str, cfg: Any) -> Any:

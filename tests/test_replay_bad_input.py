@@ -387,13 +387,12 @@ def test_interrupt_finishes_the_outputs_with_what_was_mapped(tmp_path):
     assert (tmp_path / "out.rrd").stat().st_size > 0
 
 
-@pytest.mark.parametrize("option", ["--bag", "--rrd", "--png"])
+@pytest.mark.parametrize("option", ["--bag", "--rrd"])  # --png: click refuses a file
 def test_output_named_like_the_input_is_refused_even_with_overwrite(tmp_path: Path, option: str):
     log = tmp_path / "walk.bag"
     log.write_bytes(SAMPLE.read_bytes())
-    target = log if option != "--png" else tmp_path  # a --png folder around the log
     result = CliRunner().invoke(
-        cli, ["replay", str(log), "--config", str(CONFIG), option, str(target), "--overwrite"]
+        cli, ["replay", str(log), "--config", str(CONFIG), option, str(log), "--overwrite"]
     )
     assert result.exit_code == 1
     assert "would replace the input" in result.output
@@ -415,3 +414,33 @@ def test_interrupt_before_the_first_frame_says_nothing_was_written(tmp_path, mon
     assert "complete" not in result.output
     assert not out_bag.exists() and not out_png.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # no temporary leftovers
+
+
+def test_png_into_an_existing_folder_keeps_the_users_other_files(tmp_path):
+    folder = tmp_path / "report"
+    folder.mkdir()
+    code, out = run("--png", str(folder))  # an empty folder takes the images
+    assert code == 0, out
+    first = sorted(p.name for p in folder.iterdir())
+    assert "elevation.png" in first and "elevation_grey16.png" in first
+    notes = folder / "notes.txt"
+    notes.write_text("mine")
+    (folder / "elevation.png").write_bytes(b"old")
+    code, out = run("--png", str(folder))  # files there: refused, nothing touched
+    assert code == 1 and "--overwrite" in out and str(folder) in out
+    assert (folder / "elevation.png").read_bytes() == b"old"
+    code, out = run("--png", str(folder), "--overwrite")
+    assert code == 0, out
+    assert notes.read_text() == "mine"
+    assert (folder / "elevation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in folder.iterdir()) == sorted([*first, "notes.txt"])
+    assert [p.name for p in tmp_path.iterdir()] == ["report"]  # no temporary leftovers
+
+
+def test_png_folder_around_the_log_keeps_the_log(tmp_path):
+    log = tmp_path / "walk.bag"
+    log.write_bytes(SAMPLE.read_bytes())
+    code, out = run(str(log), "--config", str(CONFIG), "--png", str(tmp_path), "--overwrite")
+    assert code == 0, out
+    assert log.read_bytes() == SAMPLE.read_bytes()
+    assert (tmp_path / "elevation.png").is_file()
