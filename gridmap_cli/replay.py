@@ -110,9 +110,8 @@ class ConsoleProgress(Progress):
 @click.option(
     "--storage",
     type=click.Choice(["mcap", "sqlite3"]),
-    default="mcap",
-    show_default=True,
-    help="Storage of a ROS 2 --bag.",
+    default=None,
+    help="Storage of a ROS 2 --bag folder (default mcap; a .mcap/.db3 name decides itself).",
 )
 @click.option(
     "--png",
@@ -185,7 +184,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
     end: float | None,
     rrd: Path | None,
     bag: Path | None,
-    storage: str,
+    storage: str | None,
     png: Path | None,
     png_every: int,
     overwrite: bool,
@@ -208,6 +207,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
     """
     if start is not None and end is not None and end < start:
         raise click.BadParameter(f"--end {end} is before --start {start}", param_hint="--end")
+    _check_storage(bag, storage)
     options = ReplayOptions(
         log=list(log) or None,
         config=config,
@@ -219,7 +219,7 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
         end=end,
         rrd=rrd,
         bag=bag,
-        storage=storage,
+        storage=storage or "mcap",
         png=png,
         png_every=png_every,
         overwrite=overwrite,
@@ -255,3 +255,18 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
         click.echo(line)
     if rrd is None and bag is None and png is None:
         click.echo("no output asked for (use --rrd, --bag or --png)", err=True)
+
+
+def _check_storage(bag: Path | None, storage: str | None) -> None:
+    """Refuse a --storage that the --bag name contradicts (it used to be ignored silently)."""
+    if storage is None:
+        return
+    if bag is None:
+        raise click.UsageError("--storage applies to --bag, which was not given")
+    implied = {".bag": "rosbag1", ".mcap": "mcap", ".db3": "sqlite3"}.get(bag.suffix.lower())
+    if implied is not None and implied != storage:
+        what = "a ROS 1 bag" if implied == "rosbag1" else f"{implied} storage"
+        raise click.UsageError(
+            f"--storage {storage} contradicts --bag {bag} (the name means {what}); "
+            "drop --storage or name the output without that suffix"
+        )

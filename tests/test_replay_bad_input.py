@@ -444,3 +444,21 @@ def test_png_folder_around_the_log_keeps_the_log(tmp_path):
     assert code == 0, out
     assert log.read_bytes() == SAMPLE.read_bytes()
     assert (tmp_path / "elevation.png").is_file()
+
+
+@pytest.mark.parametrize(
+    ("name", "storage"), [("x.bag", "sqlite3"), ("x.mcap", "sqlite3"), ("x.db3", "mcap")]
+)
+def test_storage_contradicting_the_bag_name_is_refused(tmp_path, name, storage):
+    target = tmp_path / name
+    result = CliRunner().invoke(cli, ["replay", "--bag", str(target), "--storage", storage])
+    assert result.exit_code == 2  # a usage error, before the log is read
+    assert f"--storage {storage}" in result.output and name in result.output
+    assert not target.exists()
+
+
+def test_storage_of_a_bag_folder_is_used(tmp_path):
+    target = tmp_path / "maps"
+    code, out = run("--bag", str(target), "--storage", "sqlite3")
+    assert code == 0, out
+    assert [p.suffix for p in target.iterdir() if p.name != "metadata.yaml"] == [".db3"]
