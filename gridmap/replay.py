@@ -316,6 +316,9 @@ class Replay:
         self._sensor_entities: dict[str, str | None] = {}
         self.stamp_to_log = 0
         self._missing_color_layers: set[str] = set()
+        # Pairing stamps of the first cloud and the first pose, for the error when none pair.
+        self._first_cloud_stamp: int | None = None
+        self._first_pose_stamp: int | None = None
 
     # -- set-up ----------------------------------------------------------------------------
 
@@ -675,6 +678,8 @@ class Replay:
         if cov is not None and not np.all(np.isfinite(cov)):
             cov = None
         stamp = pose.stamp if stamp is None else stamp
+        if self._first_pose_stamp is None:
+            self._first_pose_stamp = stamp
         self.poses.add(dataclasses.replace(pose, stamp=stamp, covariance=cov))
 
     def _latest_pose_stamp(self) -> int | None:
@@ -1026,6 +1031,8 @@ class Replay:
                         last_time = message.log_time
                         stamp = message.log_time if self.use_log_time else None
                         if message.topic in clouds:
+                            if self._first_cloud_stamp is None:
+                                self._first_cloud_stamp = message.stamp if stamp is None else stamp
                             self.pending.append(
                                 _Pending(
                                     message.stamp if stamp is None else stamp,
@@ -1081,7 +1088,7 @@ class Replay:
         summary = self.summary
         reasons = (
             "; ".join(
-                f"{count} {SKIP_REASONS.get(reason, reason)}"
+                f"skipped {count}: {SKIP_REASONS.get(reason, reason)}"
                 for reason, count in summary.skipped.items()
             )
             or "no cloud in the selected time window"
@@ -1096,9 +1103,21 @@ class Replay:
             )
         elif set(summary.skipped) & pose_reasons:
             source = self.pose_topic or f"/tf ({self.base_frame} in {self.map_frame})"
+            first_cloud, first_pose = self._first_cloud_stamp, self._first_pose_stamp
+            if self.use_log_time and first_cloud is not None and first_pose is not None:
+                # The clocks were told apart already; say how far apart the streams are.
+                lag = (first_pose - first_cloud) / _NS
+                where = f"{lag:.1f} s after" if lag >= 0 else f"{-lag:.1f} s before"
+                why = (
+                    f"paired by log time, the first pose on {source} comes {where} the first cloud"
+                )
+            else:
+                why = (
+                    f"the pose source {source} does not cover the clouds' stamps "
+                    "(a different clock?)"
+                )
             hint = (
-                f"; the pose source {source} does not cover the clouds' stamps (a different "
-                "clock?) — replay with --static to map in the sensor's frame, or raise "
+                f"; {why} — replay with --static to map in the sensor's frame, or raise "
                 "--pose-tolerance"
             )
         raise MappingNothingUsedError(

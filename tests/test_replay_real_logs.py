@@ -35,7 +35,15 @@ def test_luminar_without_options_explains_the_clock_mismatch(shared_data):
     # The Odometry poses (sim time, 7 s after the clouds in log time) cannot be paired.
     assert code == 1
     assert "--static" in out and "--pose-tolerance" in out
-    assert "cloud before the first pose" in out
+    assert "skipped 5: cloud before the first pose" in out
+    # The error says how far apart the streams are in log time (what --pose-tolerance needs).
+    with AnyReader([log]) as reader:
+        first = {}
+        for connection, log_time, _ in reader.messages():
+            first.setdefault(connection.topic, log_time)
+    lag = (first["/base_pose_ground_truth"] - first["/luminar_pointcloud"]) / 1e9
+    assert f"comes {lag:.1f} s after the first cloud" in out
+    assert "different clock?" not in out  # the replay already paired by log time
 
 
 def test_luminar_with_odometry_poses_and_laser_model(shared_data, tmp_path):
