@@ -126,6 +126,8 @@ class ReplaySummary:
     picked: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     frames_total: int = 0
+    #: the --start/--end window as given ("--start 3 s"), empty without one
+    window: str = ""
     frames_used: int = 0
     skipped: Counter = field(default_factory=Counter)
     points_in: int = 0
@@ -169,6 +171,8 @@ class ReplaySummary:
         unread = self.frames_total - self.frames_used - self.frames_skipped
         if self.stream_error and unread > 0:
             out.append(f"  not read {unread}: {self.stream_error}")
+        elif self.window and unread > 0:
+            out.append(f"  outside the window {self.window}: {unread}")
         if self.undecodable_messages:
             out.append(f"  {self.undecodable_messages} messages could not be decoded")
         share = 100.0 * self.points_kept / self.points_in if self.points_in else 0.0
@@ -1013,6 +1017,11 @@ class Replay:
             start_ns = None if opts.start is None else reader.start_time + int(opts.start * _NS)
             end_ns = None if opts.end is None else reader.start_time + int(opts.end * _NS)
             summary.frames_total = sum(reader.topics[t].count for t in clouds)
+            summary.window = " ".join(
+                f"{flag} {value:g} s"
+                for flag, value in (("--start", opts.start), ("--end", opts.end))
+                if value is not None
+            )
             topics = [*clouds]
             if self.pose_topic is not None:
                 topics.append(self.pose_topic)
@@ -1083,16 +1092,21 @@ class Replay:
             raise ReplayInterrupted(summary)
         return summary
 
+    def _empty_window(self, reader: Any) -> str:
+        """Why no cloud was read: the --start/--end window against the log's span."""
+        opts = self.options
+        if opts.start is None and opts.end is None:
+            return "no cloud in the log"
+        span = (reader.end_time - reader.start_time) / _NS
+        return f"no cloud in the window {self.summary.window}; the log spans 0 to {span:.1f} s"
+
     def _explain_nothing_used(self, reader: Any, clouds: list[str]) -> None:
         """Raise the error that says why no frame could be used (outputs are discarded)."""
         summary = self.summary
-        reasons = (
-            "; ".join(
-                f"skipped {count}: {SKIP_REASONS.get(reason, reason)}"
-                for reason, count in summary.skipped.items()
-            )
-            or "no cloud in the selected time window"
-        )
+        reasons = "; ".join(
+            f"skipped {count}: {SKIP_REASONS.get(reason, reason)}"
+            for reason, count in summary.skipped.items()
+        ) or self._empty_window(reader)
         hint = ""
         pose_reasons = {"no_pose_yet", "no_pose", "out_of_tolerance"}
         if "no_sensor_tf" in summary.skipped:

@@ -462,3 +462,12 @@ def test_storage_of_a_bag_folder_is_used(tmp_path):
     code, out = run("--bag", str(target), "--storage", "sqlite3")
     assert code == 0, out
     assert [p.suffix for p in target.iterdir() if p.name != "metadata.yaml"] == [".db3"]
+
+
+def test_window_beyond_the_log_names_the_logs_span(tmp_path):
+    with Reader(SAMPLE) as reader:
+        span = (reader.end_time - reader.start_time) / 1e9
+    code, out = run(str(SAMPLE), "--start", "100", "--bag", str(tmp_path / "out.bag"))
+    assert code == 1
+    assert "--start 100 s" in out and f"the log spans 0 to {span:.1f} s" in out
+    assert not (tmp_path / "out.bag").exists()

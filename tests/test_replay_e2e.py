@@ -306,6 +306,9 @@ def test_time_window_and_png_every(tmp_path):
     # Log times 2..5 s (clouds arrive 15 ms after capture): captures at 2.0 (log 2.015) ... 4.75.
     expected = [start + k * 250_000_000 for k in range(8, 20)]
     assert stamps == expected
+    # The summary accounts for the 41 - 12 clouds left out by the window.
+    assert "frames: 12 used, 0 skipped of 41 clouds" in result.output
+    assert "outside the window --start 2 s --end 5 s: 29" in result.output
     fused = read_topic(out_bag, "/elevation_map")
     every_second = sorted(p.name for p in (tmp_path / "png").iterdir() if p.is_dir())
     # Fusions at 2.0, 3.0, 4.0 s and the final one: every 2nd in its own folder.
