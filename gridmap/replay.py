@@ -64,6 +64,12 @@ SKIP_REASONS = {
     "mapper": "rejected by the mapper",
 }
 _NS = 1_000_000_000
+#: The preset whose noise parameters a bare ``--sensor TYPE`` takes when there is no config.
+_TYPE_PRESETS = {
+    "laser": "velodyne_hdl-32e",
+    "structured_light": "kinect_nguyen_et_al",
+    "perfect": "perfect",
+}
 _LIDAR_WORDS = (
     "lidar",
     "velodyne",
@@ -550,6 +556,16 @@ class Replay:
                 params = sensor_preset(sensor)
             elif sensor in ("structured_light", "laser", "stereo", "perfect"):
                 params = {"sensor_processor/type": sensor}
+                reference = _TYPE_PRESETS.get(sensor)
+                if config_path is None and reference is not None and opts.sensor is not None:
+                    # Without a config every noise parameter would be 0 (a noiseless sensor).
+                    params = sensor_preset(reference)
+                    self._pick(f"sensor model: {sensor} with the noise parameters of {reference}")
+                elif config_path is None and reference is None:
+                    raise ConfigError(
+                        f"--sensor {sensor}: no preset holds its noise parameters; give them in "
+                        "a --config (sensor_processor/p_1 ... p_5, depth_to_disparity_factor)"
+                    )
             else:
                 sensor_preset(sensor)  # raises ConfigError listing the presets
                 params = {}

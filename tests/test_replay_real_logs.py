@@ -103,3 +103,29 @@ def test_ouster_mcap_with_ros1_encoding_needs_static(shared_data, tmp_path):
     # The map sits in the root of /tf_static above the cloud's frame (os1_sensor).
     assert final.header.frame_id == "os1_sensor"
     assert np.isfinite(elevation(final)).sum() > 1000
+
+
+def test_bare_laser_type_takes_a_presets_noise_not_zeros(shared_data, tmp_path):
+    from gridmap.mapping.sensor_models import sensor_preset
+
+    log = shared_data / "real" / "luminar_lidar_odom.bag"
+    maps, outs = {}, {}
+    for sensor in ("laser", "velodyne_hdl-32e"):
+        args = ["replay", str(log), "--static", "--sensor", sensor, "--bag", str(tmp_path / sensor)]
+        result = CliRunner().invoke(cli, args)  # not --quiet: the picked lines are printed
+        assert result.exit_code == 0, result.output
+        outs[sensor] = result.output
+        maps[sensor] = elevation(fused_maps(tmp_path / sensor)[-1])
+    assert "laser with the noise parameters of velodyne_hdl-32e" in outs["laser"]
+    # The preset really has noise (a noiseless laser is what the zero defaults would give)...
+    assert sensor_preset("velodyne_hdl-32e")["sensor_processor/beam_constant"] > 0
+    # ...and the bare type maps exactly like it.
+    np.testing.assert_array_equal(maps["laser"], maps["velodyne_hdl-32e"])
+
+
+def test_bare_stereo_type_without_config_is_refused(shared_data):
+    code, out = run(
+        str(shared_data / "real" / "luminar_lidar_odom.bag"), "--static", "--sensor", "stereo"
+    )
+    assert code == 1
+    assert "--sensor stereo" in out and "--config" in out and "Traceback" not in out
