@@ -184,7 +184,11 @@ def view(
                 close_recording(rec)
                 part.unlink(missing_ok=True)
             if isinstance(error, ConfigError):
-                raise ConfigError(f"{config_path or 'default view'}: {error}") from None
+                if config_path is None:  # the default view: only --height-layer can be wrong
+                    raise ConfigError(
+                        f"{log} {chosen}: {error}; choose one with --height-layer"
+                    ) from None
+                raise ConfigError(f"{config_path}: {error}") from None
             raise
         if rec is None:
             raise LogReadError(

@@ -188,3 +188,15 @@ def test_view_of_a_moving_map_in_a_ros2_bag_every_other_message(tmp_path):
             vertices[:, 2], elevation(vertices[:, 0], vertices[:, 1], 0.1 * k), atol=1e-6
         )
     assert not any(e.startswith("/world/grid_map/layers") for e in contents.entities)
+
+
+def test_view_unknown_height_layer_names_the_log_and_the_option(shared_data, tmp_path):
+    log = shared_data / "real" / "grid_map_demo.bag"
+    rrd = tmp_path / "v.rrd"
+    result = run("view", str(log), "--rrd", str(rrd), "--height-layer", "nolayer")
+    assert result.exit_code == 1
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: ")
+    assert str(log) in lines[0] and "'nolayer'" in lines[0] and "--height-layer" in lines[0]
+    assert "elevation" in lines[0]  # the layer the demo map has
+    assert list(tmp_path.iterdir()) == []
