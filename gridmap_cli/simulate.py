@@ -89,6 +89,11 @@ def simulate(  # noqa: PLR0917 - one parameter per CLI option
         raise click.BadParameter("a ROS 1 bag needs a name ending in .bag", param_hint="OUT")
     if fmt != "bag" and out.suffix == ".bag":
         raise click.BadParameter(f"a ROS 2 {fmt} bag must not end in .bag", param_hint="OUT")
+    implied = {".mcap": "mcap", ".db3": "sqlite3"}.get(out.suffix.lower())
+    if fmt != "bag" and implied is not None and implied != fmt:
+        raise click.BadParameter(
+            f"--format {fmt} contradicts the name {out.name} (a {implied} file)", param_hint="OUT"
+        )
     kwargs = {} if not no_noise else {"noise": None}
     config = SimulationConfig(
         width=width,

@@ -186,6 +186,14 @@ def test_simulate_command(tmp_path):
     assert result.exit_code == 2 and ".bag" in result.output
 
 
+@pytest.mark.parametrize(("name", "fmt"), [("x.mcap", "sqlite3"), ("x.db3", "mcap")])
+def test_simulate_format_contradicting_the_suffix_is_refused(tmp_path, name, fmt):
+    result = CliRunner().invoke(cli, ["simulate", str(tmp_path / name), "--format", fmt])
+    assert result.exit_code == 2
+    assert f"--format {fmt}" in result.output and name in result.output
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_terrain_features_have_their_heights():
     terrain = Terrain()
     x = np.array([0.0, 1.1, 1.4, 1.9, 2.3, 2.6, 3.3, 3.9])
