@@ -541,15 +541,20 @@ class Replay:
         sensor = opts.sensor
         organized = int(first_cloud.height) > 1
         frame = self.sensor_frame.lower()
-        if sensor is None and config_path is None:
+        # A config without any sensor_processor/ parameter would mean a noiseless
+        # structured-light sensor (every noise factor 0): pick the model as without a config.
+        silent = config_path is not None and "sensor_processor" not in _read_text(config_path)
+        if sensor is None and (config_path is None or silent):
             if any(word in frame for word in _LIDAR_WORDS):
                 sensor = "velodyne_hdl-32e"
             elif organized or any(word in frame for word in _CAMERA_WORDS):
                 sensor = "kinect_nguyen_et_al"
             else:
                 sensor = "velodyne_hdl-32e"
+            because = f"; {Path(config_path).name} names no sensor_processor" if silent else ""
             self._pick(
-                f"sensor model: {sensor} (from the cloud in frame {self.sensor_frame or '(none)'})"
+                f"sensor model: {sensor} (from the cloud in frame {self.sensor_frame or '(none)'}"
+                f"{because})"
             )
         if sensor is not None:
             if sensor.lower().removesuffix(".yaml") in SENSOR_PRESETS:
@@ -583,9 +588,10 @@ class Replay:
                 f"reach ({reach:.1f} m for 95 % of its points; no --config)"
             )
         else:
+            model = "" if silent else f", sensor model {cfg.sensor_processor.type}"
             self._pick(
-                f"map: {cfg.length_in_x:g} × {cfg.length_in_y:g} m at {cfg.resolution:g} m, "
-                f"sensor model {cfg.sensor_processor.type} (from {Path(config_path).name})"
+                f"map: {cfg.length_in_x:g} × {cfg.length_in_y:g} m at {cfg.resolution:g} m"
+                f"{model} (from {Path(config_path).name})"
             )
         cfg.map_frame_id = self.map_frame
         cfg.robot_base_frame_id = self.base_frame
@@ -1236,6 +1242,14 @@ def _png_output(target: Path, overwrite: bool) -> Iterator[Path]:
             item.replace(dest)
     finally:
         shutil.rmtree(holder, ignore_errors=True)
+
+
+def _read_text(path: Path | str) -> str:
+    """The text of a (config) file, empty when it cannot be read (the loader reports that)."""
+    try:
+        return Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
 
 
 def _load_filter_chain(path: Path | str, cfg: Any) -> Any:

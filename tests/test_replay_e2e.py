@@ -341,3 +341,25 @@ def test_colors_survive_cloud_to_map_to_png(replayed):
     image = np.asarray(Image.open(replayed["png"] / "color.png"))
     assert image.shape[:2] == tuple(final["size"])
     np.testing.assert_array_equal(image[seen][:, :3], rgb)
+
+
+def test_config_without_sensor_parameters_picks_the_model_from_the_cloud(tmp_path):
+    import yaml
+
+    from gridmap.mapping.sensor_models import sensor_preset
+    from gridmap.replay import replay
+
+    geometry = {"length_in_x": 3.0, "length_in_y": 3.0, "resolution": 0.05}
+    bare, explicit = tmp_path / "bare.yaml", tmp_path / "explicit.yaml"
+    bare.write_text(yaml.safe_dump(geometry))
+    # What the pick should amount to: the depth camera's preset written out by hand.
+    explicit.write_text(yaml.safe_dump({**geometry, **sensor_preset("kinect_nguyen_et_al")}))
+    log = SAMPLE_LOGS / "sample_walk.bag"
+    maps = {}
+    for config in (bare, explicit):
+        summary = replay(log=[log], config=config)
+        maps[config.name] = summary.final_map.get_unwrapped("elevation")
+        if config is bare:
+            assert any("kinect_nguyen_et_al" in p and "bare.yaml" in p for p in summary.picked)
+    assert np.isfinite(maps["bare.yaml"]).sum() > 1000
+    np.testing.assert_array_equal(maps["bare.yaml"], maps["explicit.yaml"])
