@@ -1051,7 +1051,7 @@ class Replay:
                 topics.append("/tf")
             with contextlib.ExitStack() as stack:
                 self._open_outputs(stack)
-                self.progress.start(summary.frames_total)
+                self.progress.start(self._frames_in_window(reader, summary.frames_total))
                 first_time = last_time = None
                 interrupted = False
                 try:
@@ -1113,6 +1113,17 @@ class Replay:
         if interrupted:
             raise ReplayInterrupted(summary)
         return summary
+
+    def _frames_in_window(self, reader: Any, total: int) -> int:
+        """The clouds expected in the --start/--end window (for the progress bar's total and
+        ETA): the log's count scaled by the share of the log's span the window covers."""
+        opts = self.options
+        span = (reader.end_time - reader.start_time) / _NS
+        if (opts.start is None and opts.end is None) or span <= 0:
+            return total
+        start = max(opts.start or 0.0, 0.0)
+        end = span if opts.end is None else min(opts.end, span)
+        return max(round(total * max(end - start, 0.0) / span), 1)
 
     def _empty_window(self, reader: Any) -> str:
         """Why no cloud was read: the --start/--end window against the log's span."""

@@ -363,3 +363,18 @@ def test_config_without_sensor_parameters_picks_the_model_from_the_cloud(tmp_pat
             assert any("kinect_nguyen_et_al" in p and "bare.yaml" in p for p in summary.picked)
     assert np.isfinite(maps["bare.yaml"]).sum() > 1000
     np.testing.assert_array_equal(maps["bare.yaml"], maps["explicit.yaml"])
+
+
+def test_progress_total_is_the_clouds_of_the_window():
+    from gridmap.replay import Progress, replay
+
+    class Record(Progress):
+        total = None
+
+        def start(self, total_frames: int) -> None:
+            Record.total = total_frames
+
+    log = SAMPLE_LOGS / "sample_walk.bag"
+    summary = replay(log=[log], start=2.0, end=5.0, progress=Record())
+    # 4 clouds a second over 3 s, not the log's 41 (the bar stopped at 12/41 with a wrong ETA).
+    assert Record.total == 12 == summary.frames_used
