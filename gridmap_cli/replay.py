@@ -208,6 +208,11 @@ def replay_command(  # noqa: PLR0917 - one parameter per CLI option
     if start is not None and end is not None and end < start:
         raise click.BadParameter(f"--end {end} is before --start {start}", param_hint="--end")
     _check_storage(bag, storage)
+    # Options for one output without that output would be ignored silently.
+    if png_every and png is None:
+        raise click.UsageError("--png-every applies to --png DIR, which was not given")
+    if color_layer is not None and rrd is None:
+        raise click.UsageError("--color-layer applies to --rrd PATH, which was not given")
     options = ReplayOptions(
         log=list(log) or None,
         config=config,

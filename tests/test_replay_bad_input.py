@@ -471,3 +471,13 @@ def test_window_beyond_the_log_names_the_logs_span(tmp_path):
     assert code == 1
     assert "--start 100 s" in out and f"the log spans 0 to {span:.1f} s" in out
     assert not (tmp_path / "out.bag").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needed"), [(["--png-every", "2"], "--png"), (["--color-layer", "variance"], "--rrd")]
+)
+def test_output_option_without_its_output_is_a_usage_error(args, needed):
+    result = CliRunner().invoke(cli, ["replay", *args])
+    assert result.exit_code == 2
+    assert args[0] in result.output and needed in result.output
+    assert "frames:" not in result.output  # refused before replaying
