@@ -28,11 +28,19 @@ def _demo_list() -> str:
     help="Recording to write (default: NAME.rrd in the current folder).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace an existing recording.")
-@click.option("--duration", type=float, default=None, help="simple, move: simulated seconds.")
 @click.option(
-    "--rate", type=float, default=None, help="simple, tutorial, move: updates per second."
+    "--duration",
+    type=click.FloatRange(0.0, min_open=True),
+    default=None,
+    help="simple, move: simulated seconds.",
 )
-@click.option("--steps", type=int, default=None, help="tutorial: number of steps.")
+@click.option(
+    "--rate",
+    type=click.FloatRange(0.0, min_open=True),
+    default=None,
+    help="simple, tutorial, move: updates per second.",
+)
+@click.option("--steps", type=click.IntRange(1), default=None, help="tutorial: number of steps.")
 @click.option("--seed", type=int, default=None, help="tutorial: random seed.")
 @click.option(
     "--smoother",
@@ -52,7 +60,9 @@ def _demo_list() -> str:
 @click.option(
     "--iterator", "iterators", multiple=True, help="iterators: run only this iterator (repeatable)."
 )
-@click.option("--cells-per-frame", type=int, default=None, help="iterators: cells per frame.")
+@click.option(
+    "--cells-per-frame", type=click.IntRange(1), default=None, help="iterators: cells per frame."
+)
 @click.option(
     "--method",
     "methods",
@@ -85,6 +95,11 @@ def demo(name: str | None, rrd: Path | None, overwrite: bool, **options: Any) ->
             for key in wrong
         )
         raise click.UsageError(f"demo {name!r} does not take {flags}")
+    low, high = options.get("min_height"), options.get("max_height")
+    if low is not None and high is not None and not low < high:
+        raise click.BadParameter(
+            f"--min-height {low:g} must be below --max-height {high:g}", param_hint="--min-height"
+        )
     rrd = rrd if rrd is not None else Path(f"{name}.rrd")
     result = module.run(rrd=rrd, overwrite=overwrite, **given)
     for line in result.lines:

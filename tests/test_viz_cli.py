@@ -35,6 +35,14 @@ def test_demo_simple_writes_the_recording(tmp_path):
         (["demo", "sunset"], "unknown demo 'sunset'; the demos are: simple, tutorial"),
         (["demo", "simple", "--steps", "3"], "demo 'simple' does not take --steps"),
         (["demo", "image", "--image", "/no/such.png"], "/no/such.png: no such image"),
+        (["demo", "simple", "--rate", "0"], "'--rate': 0.0 is not in the range x>0.0"),
+        (["demo", "move", "--duration", "-1"], "'--duration': -1.0 is not in the range x>0.0"),
+        (["demo", "tutorial", "--steps", "0"], "'--steps': 0 is not in the range x>=1"),
+        (["demo", "iterators", "--cells-per-frame", "0"], "'--cells-per-frame': 0 is not"),
+        (
+            ["demo", "image", "--min-height", "2", "--max-height", "1"],
+            "--min-height 2 must be below --max-height 1",
+        ),
     ],
 )
 def test_demo_bad_input_is_one_line(tmp_path, args, message):
@@ -42,6 +50,7 @@ def test_demo_bad_input_is_one_line(tmp_path, args, message):
     assert result.exit_code != 0
     assert message in result.output
     assert "Traceback" not in result.output
+    assert list(tmp_path.iterdir()) == []  # nothing half-written
 
 
 def test_demo_refuses_to_overwrite(tmp_path):
