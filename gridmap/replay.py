@@ -1265,18 +1265,12 @@ def _read_text(path: Path | str) -> str:
 
 def _load_filter_chain(path: Path | str, cfg: Any) -> Any:
     """The chain of ``path``, checked against the fused map's layers before any cloud is read
-    (a filter reading a layer the fused map never has would fail on every map); the error is
-    cut to its first line (PyYAML's messages span several)."""
-    from gridmap.errors import FilterError
+    (a filter reading a layer the fused map never has would fail on every map)."""
     from gridmap.filters import FilterChain
     from gridmap.mapping.mapper import FUSED_LAYERS
 
     layers = [*FUSED_LAYERS, *(["variance"] if cfg.compute_fused_variance else [])]
-    try:
-        return FilterChain.from_yaml(path, layers=layers)
-    except FilterError as error:
-        lines = str(error).strip().splitlines()
-        raise FilterError(lines[0] if lines else f"{path}: bad filter chain") from None
+    return FilterChain.from_yaml(path, layers=layers)
 
 
 def _nice_up(value: float) -> float:

@@ -72,19 +72,9 @@ class FilterChain:
         """Read a chain file (ROS 1 or ROS 2 layout); ``key`` picks the chain when the file
         holds several (``grid_map_filters``, or ``node/chain`` for ROS 2). With ``layers``
         (the layers the maps will have), missing input layers are reported here too."""
-        import yaml
+        from gridmap.yaml_files import read_yaml
 
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise FilterError(f"{path}: cannot read filter chain: {error.strerror}") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as error:
-            where = getattr(error, "problem_mark", None)
-            line = f" (line {where.line + 1})" if where is not None else ""
-            raise FilterError(f"{path}: not valid YAML{line}: {error}") from None
+        data = read_yaml(path, FilterError, "filter chain")
         return cls.from_config(data, key=key, source=str(path), layers=layers)
 
     @classmethod

@@ -263,7 +263,7 @@ class MappingConfig:
         dictionaries, optionally under one namespace key) and ROS 2 files
         (``<node>: ros__parameters: ...``).
         """
-        import yaml
+        from gridmap.yaml_files import read_yaml
 
         if not paths:
             raise ConfigError("from_yaml needs at least one file")
@@ -272,15 +272,7 @@ class MappingConfig:
         for path in paths:
             p = Path(path)
             names.append(str(p))
-            try:
-                text = p.read_text(encoding="utf-8")
-            except OSError as error:
-                raise ConfigError(f"{p}: cannot read mapping config ({error.strerror})") from None
-            try:
-                data = yaml.safe_load(text)
-            except yaml.YAMLError as error:
-                first = str(error).splitlines()[0] if str(error) else "invalid YAML"
-                raise ConfigError(f"{p}: not valid YAML ({first})") from None
+            data = read_yaml(p, ConfigError, "mapping config")
             if data is None:
                 continue
             if not isinstance(data, Mapping):

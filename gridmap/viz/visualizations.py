@@ -40,7 +40,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 import rerun as rr
-import yaml
 
 from gridmap.errors import ConfigError
 from gridmap.viz.colormaps import COLORMAPS, color_value_to_rgba
@@ -52,6 +51,7 @@ from gridmap.viz.geometry import (
     unwrapped_layer,
 )
 from gridmap.viz.rerun_logging import layer_colors, log_height_field
+from gridmap.yaml_files import read_yaml
 
 _REQUIRED = object()
 
@@ -464,13 +464,7 @@ def _parse(data: Any) -> VisualizationConfig:
 
 def load_visualization_config(path: str | Path) -> VisualizationConfig:
     """Read a grid_map_visualization YAML file; ConfigError naming the file on any problem."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read visualization config: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML: {error}") from None
+    data = read_yaml(path, ConfigError, "visualization config")
     return parse_visualization_config(data, str(path))
 
 
