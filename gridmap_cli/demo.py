@@ -101,7 +101,9 @@ def demo(name: str | None, rrd: Path | None, overwrite: bool, **options: Any) ->
             f"--min-height {low:g} must be below --max-height {high:g}", param_hint="--min-height"
         )
     rrd = rrd if rrd is not None else Path(f"{name}.rrd")
-    result = module.run(rrd=rrd, overwrite=overwrite, **given)
+    from gridmap.demos._common import run_demo
+
+    result = run_demo(module.run, rrd, overwrite, **given)
     for line in result.lines:
         click.echo(line)
     click.echo(f"recording written to {result.rrd} (open it with: rerun {result.rrd})")

@@ -62,6 +62,31 @@ def test_demo_refuses_to_overwrite(tmp_path):
     assert out.read_bytes() == b"keep"
 
 
+def test_demo_failing_half_way_keeps_the_old_recording_and_leaves_no_partial_file(
+    tmp_path, monkeypatch
+):
+    import gridmap.viz
+    from gridmap.errors import GridMapError
+
+    real_log_grid_map = gridmap.viz.log_grid_map
+    calls = []
+
+    def log_twice_then_fail(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 2:
+            raise GridMapError("simulated failure in the third frame")
+        return real_log_grid_map(*args, **kwargs)
+
+    monkeypatch.setattr(gridmap.viz, "log_grid_map", log_twice_then_fail)
+    out = tmp_path / "s.rrd"
+    out.write_bytes(b"keep")
+    result = run("demo", "simple", "--rrd", str(out), "--duration", "0.2", "--overwrite")
+    assert result.exit_code == 1
+    assert "simulated failure" in result.output
+    assert out.read_bytes() == b"keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.rrd"]  # no temporary left behind
+
+
 def grid_map_message_values(bag):
     """The elevation values of the bag's GridMap, read with rosbags only (no gridmap code)."""
     from rosbags.highlevel import AnyReader

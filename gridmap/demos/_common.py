@@ -93,6 +93,21 @@ def visualize_config(rec: Any, config: Any, entity_path: str, grid_map: Any) -> 
         config.visualize(rec, entity_path, grid_map)
 
 
+def run_demo(
+    run: Callable[..., DemoResult], rrd: Path | str | None, overwrite: bool, **options: Any
+) -> DemoResult:
+    """Run a demo with its recording written under a temporary name and moved to ``rrd`` only
+    when complete, so a demo that fails half-way leaves no partial file (and an old one intact)."""
+    if rrd is None:
+        return run(rrd=None, overwrite=overwrite, **options)
+    from gridmap.io.writer import atomic_output
+
+    with atomic_output(rrd, overwrite) as tmp:
+        result = run(rrd=tmp, overwrite=True, **options)
+    result.rrd = Path(rrd)
+    return result
+
+
 def main_for(
     run: Callable[..., DemoResult],
     description: str,
@@ -111,7 +126,7 @@ def main_for(
         add_arguments(parser)
     options = vars(parser.parse_args(argv))
     try:
-        result = run(**options)
+        result = run_demo(run, **options)
     except GridMapError as error:
         parser.exit(1, f"error: {error}\n")
     for line in result.lines:
