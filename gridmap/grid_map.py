@@ -484,8 +484,8 @@ class GridMap:
             idx, lx, ly, cx, cy, self._resolution, *self._size, *self._start
         )
 
-    def cell_positions(self) -> tuple[np.ndarray, np.ndarray]:
-        """(x, y) arrays of shape ``size`` with every cell centre, in buffer order."""
+    def cell_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """x of each buffer row (size[0],) and y of each buffer column (size[1],), cell centres."""
         n0, n1 = self._size
         s0, s1 = self._start
         r = self._resolution
@@ -493,9 +493,15 @@ class GridMap:
         uj = (np.arange(n1) - s1) % n1
         x = (self._position[0] + (0.5 * self._length[0] - 0.5 * r)) - r * ui
         y = (self._position[1] + (0.5 * self._length[1] - 0.5 * r)) - r * uj
+        return x, y
+
+    def cell_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y) arrays of shape ``size`` with every cell centre, in buffer order."""
+        x, y = self.cell_axes()
+        shape = self._size
         return (
-            np.broadcast_to(x[:, None], (n0, n1)).copy(),
-            np.broadcast_to(y[None, :], (n0, n1)).copy(),
+            np.broadcast_to(x[:, None], shape).copy(),
+            np.broadcast_to(y[None, :], shape).copy(),
         )
 
     def get_unwrapped(self, layer: str) -> np.ndarray:

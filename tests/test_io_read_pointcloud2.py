@@ -328,3 +328,17 @@ def test_invalid_points_are_dropped_exactly_as_a_per_coordinate_mask(
         np.testing.assert_array_equal(cloud.colors, rgb[keep])
     else:
         assert cloud.colors is None
+
+
+def test_copy_false_gives_a_read_only_view_only_when_nothing_is_removed(store) -> None:
+    xyz = np.arange(60, dtype=np.float32).reshape(20, 3)
+    xyz[4, 1] = np.nan
+    msg = array_to_pointcloud2(store, xyz)
+    data = np.asarray(msg.data)
+    view = pointcloud2_to_array(msg, remove_nans=False, remove_zeros=False, copy=False).xyz
+    np.testing.assert_array_equal(view, xyz)
+    assert np.shares_memory(view, data) and not view.flags.writeable
+    copied = pointcloud2_to_array(msg, remove_nans=False, remove_zeros=False).xyz
+    assert not np.shares_memory(copied, data) and copied.flags.writeable
+    filtered = pointcloud2_to_array(msg, copy=False).xyz  # a point removed: always a new array
+    assert len(filtered) == 19 and not np.shares_memory(filtered, data)

@@ -11,6 +11,7 @@ import pytest
 from gridmap.mapping.mapper import RAW_LAYERS
 from gridmap.mapping.measurement_update import (
     UpdateParams,
+    UpdateScratch,
     clean,
     measurement_update,
 )
@@ -284,3 +285,124 @@ def test_points_marked_outside_are_ignored():
     for name in RAW_LAYERS:
         assert np.array_equal(b[name], c[name], equal_nan=True), name
     assert not np.array_equal(a["elevation"], c["elevation"], equal_nan=True)
+
+
+# --------------------------------------------------------------------------------------------
+# the compiled update against a deliberately simple per-cell implementation of the same rule
+
+
+def _reference_update(layers, cells, z, var, *, colors, t, p, sensor):
+    """The module docstring's rule, cell by cell in plain Python (float64 throughout)."""
+    thr = p.mahalanobis_distance_threshold
+    n = layers["elevation"].size
+    out = {k: v.astype(np.float64) for k, v in layers.items()}
+    prior = {k: v.copy() for k, v in out.items()}
+    groups: dict[int, list[int]] = {}
+    for k, c in enumerate(cells):
+        if 0 <= c < n:
+            groups.setdefault(int(c), []).append(k)
+    for c, members in groups.items():
+        zmax = max(float(z[k]) for k in members)
+        used = [
+            k
+            for k in members
+            if zmax - z[k] <= thr * math.sqrt(2 * max(float(var[k]), p.min_variance)) + 1e-7
+        ]
+        info = sum(1.0 / float(var[k]) for k in used)
+        mz = sum(float(z[k]) / float(var[k]) for k in used) / info
+        mv = 1.0 / info
+        h0, v0, t0 = prior["elevation"][c], prior["variance"][c], prior["time"][c]
+        took = False
+        if not (math.isfinite(h0) and math.isfinite(v0)):
+            out["elevation"][c], out["variance"][c], took = mz, mv, True
+        elif abs(mz - h0) / math.sqrt(v0) <= thr:
+            out["elevation"][c] = (v0 * mz + mv * h0) / (v0 + mv)
+            out["variance"][c] = v0 * mv / (v0 + mv)
+            took = True
+        elif t - t0 <= p.scanning_duration:
+            if h0 <= mz:
+                a = p.increase_height_alpha
+                out["elevation"][c] = a * h0 + (1 - a) * mz
+                out["variance"][c] = a * v0 + (1 - a) * mv
+        else:
+            outside = sum(abs(float(z[k]) - h0) / math.sqrt(v0) > thr for k in members)
+            out["variance"][c] = v0 + p.multi_height_noise * outside
+        if took:
+            out["time"][c] = t
+            top = [k for k in members if z[k] == zmax]
+            if colors is not None:
+                out["color"][c] = max(colors[top].view(np.uint32)).view(np.float32)
+            low = min(float(z[k]) + 3 * math.sqrt(float(var[k])) for k in used)
+            if not low >= prior["lowest_scan_point"][c]:
+                out["lowest_scan_point"][c] = low
+                out["sensor_z_at_lowest_scan"][c] = sensor[2]
+    return out
+
+
+def test_compiled_update_matches_a_simple_per_cell_reference():
+    rng = np.random.default_rng(5)
+    n = 300
+    p = UpdateParams(increase_height_alpha=0.3, scanning_duration=0.5, multi_height_noise=1e-5)
+    layers = _layers(n)
+    reference = {k: v.astype(np.float64) for k, v in layers.items()}
+    scratch = UpdateScratch(n)
+    seen = dict.fromkeys(("cells_fused", "cells_noise", "cells_raised", "cells_ignored"), 0)
+    for frame in range(8):
+        m = 2000
+        cells = rng.integers(0, n + 1, m)  # n: outside the map
+        z = (rng.normal(0, 0.01, m) + 0.2 * (rng.random(m) < 0.1) + 0.1 * frame).astype(np.float32)
+        var = rng.choice([9e-6, 4e-5, 1e-4], m).astype(np.float32)
+        colors = rng.integers(0, 2**24, m).astype(np.uint32).view(np.float32)
+        t = 0.3 * frame
+        sensor = (0.0, 0.0, 1.0 + frame)
+        counts = measurement_update(
+            layers,
+            cells,
+            z,
+            var,
+            colors,
+            sensor_position=np.asarray(sensor),
+            time_now=t,
+            params=p,
+            scratch=scratch,
+        )
+        ref_in = {k: v.astype(np.float32) for k, v in reference.items()}
+        reference = _reference_update(ref_in, cells, z, var, colors=colors, t=t, p=p, sensor=sensor)
+        assert counts.cells == len(np.unique(cells[cells < n]))
+        for name in ("elevation", "variance", "time", "lowest_scan_point", "color"):
+            a, b = layers[name], reference[name].astype(np.float32)
+            assert np.array_equal(np.isnan(a), np.isnan(b)), (frame, name)
+            if name == "color":
+                assert np.array_equal(a.view(np.uint32), b.view(np.uint32)), frame
+            else:
+                ok = ~np.isnan(a)
+                np.testing.assert_allclose(a[ok], b[ok], rtol=2e-6, atol=1e-9, err_msg=name)
+        for rule in seen:
+            seen[rule] += getattr(counts, rule)
+    assert all(seen.values()), seen  # every rule was exercised
+
+
+def test_a_reused_scratch_gives_the_result_of_a_fresh_one():
+    rng = np.random.default_rng(6)
+    n = 100
+    a, b = _layers(n), _layers(n)
+    scratch = UpdateScratch(n)
+    for frame in range(4):
+        m = 500 + 300 * frame
+        cells = rng.integers(0, n, m)
+        z = rng.normal(0.01 * frame, 0.01, m).astype(np.float32)
+        var = rng.choice([0.0, 9e-6, 1e-4], m, p=[0.02, 0.49, 0.49]).astype(np.float32)
+        for layers, s in ((a, scratch), (b, None)):
+            measurement_update(
+                layers,
+                cells,
+                z,
+                var,
+                None,
+                sensor_position=np.zeros(3),
+                time_now=float(frame),
+                params=UpdateParams(),
+                scratch=s,
+            )
+    for name in RAW_LAYERS:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name

@@ -106,6 +106,41 @@ def test_shrinking_covariance_adds_no_negative_variance():
     assert (var[0, :2] >= -1e-15).all() and (hvx[0, :2] >= -1e-15).all()
 
 
+def test_compiled_increment_equals_the_vectorized_formula_on_a_moved_map():
+    from gridmap.grid_map import GridMap
+
+    m = GridMap(
+        [
+            "elevation",
+            "variance",
+            "horizontal_variance_x",
+            "horizontal_variance_y",
+            "horizontal_variance_xy",
+        ]
+    )
+    m.set_geometry((3.0, 2.0), 0.1, (0.3, -0.2))
+    m.move((0.75, 0.45))  # start index ≠ (0, 0)
+    rng = np.random.default_rng(2)
+    for name in m.layers:
+        m.get(name)[...] = rng.uniform(1e-4, 1e-2, m.size)
+    m.get("elevation")[rng.random(m.size) < 0.2] = np.nan
+    m.get("variance")[rng.random(m.size) < 0.1] = np.inf
+    up = RobotMotionMapUpdater()
+    up.step(_pose(0.5, 0.1, 0.2, yaw=0.2), np.eye(6) * 1e-4, 1)
+    cov = np.diag([2e-4, 3e-4, 4e-4, 1e-4, 2e-4, 5e-4])
+    inc = up.step(_pose(0.8, 0.3, 0.25, yaw=0.35), cov, 2)
+    x, y = m.cell_positions()
+    valid = np.isfinite(m.get("elevation")) & np.isfinite(m.get("variance"))
+    expected = {name: m.get(name).copy() for name in m.layers}
+    deltas = inc.for_cells(x[valid], y[valid], m.get("elevation")[valid])
+    for name, delta in zip(m.layers[1:], deltas, strict=True):
+        expected[name][valid] += delta.astype(np.float32)
+    inc.apply({name: m.get(name) for name in m.layers}, *m.cell_axes())
+    assert inc.yaw_variance > 0
+    for name in m.layers:
+        assert np.array_equal(m.get(name), expected[name], equal_nan=True), name
+
+
 # --------------------------------------------------------------------------------------------
 # visibility clean-up
 

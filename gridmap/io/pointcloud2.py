@@ -156,6 +156,7 @@ def pointcloud2_to_array(
     remove_nans: bool = True,
     remove_zeros: bool = True,
     fields: list[str] | None = None,
+    copy: bool = True,
 ) -> PointCloud:
     """Decode a sensor_msgs/PointCloud2 message object into a :class:`PointCloud`.
 
@@ -166,6 +167,8 @@ def pointcloud2_to_array(
         remove_zeros: drop points at exactly (0, 0, 0): lidars such as Ouster write those for
             "no return" instead of NaN; a real return at the sensor origin cannot occur.
         fields: the extra fields to return (default: every field but x, y, z and colour).
+        copy: False lets ``xyz`` be a read-only view into the message's data when no point is
+            removed and x, y, z lie side by side in ``dtype`` (saves a copy of the cloud).
 
     Raises:
         MessageConversionError: x, y or z is missing, or the data is shorter than the layout.
@@ -188,6 +191,7 @@ def pointcloud2_to_array(
         remove_zeros=remove_zeros,
         fields=fields,
         source="PointCloud2",
+        copy=copy,
     )
 
 
@@ -203,6 +207,7 @@ def structured_to_pointcloud(
     remove_zeros: bool = True,
     fields: list[str] | None = None,
     source: str = "point cloud",
+    copy: bool = True,
 ) -> PointCloud:
     """A :class:`PointCloud` from a (N,) structured array with fields x, y, z (+ colour, others).
 
@@ -230,7 +235,7 @@ def structured_to_pointcloud(
     keep = _valid_points(source_xyz, remove_nans, remove_zeros)
     if keep is None:
         index = np.arange(count)
-        xyz = source_xyz if source_xyz.flags.owndata else source_xyz.copy()
+        xyz = source_xyz if source_xyz.flags.owndata or not copy else source_xyz.copy()
     else:
         index = np.flatnonzero(keep)
         xyz = _gather_rows(source_xyz, keep, index)

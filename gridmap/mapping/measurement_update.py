@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 
@@ -55,95 +56,39 @@ class UpdateCounts:
     cells_noise: int = 0
 
 
-@dataclass
-class CellMeasurements:
-    """One consolidated measurement per touched cell."""
+class UpdateScratch:
+    """Per-cell work arrays of the measurement update, kept between clouds.
 
-    cells: np.ndarray  # flat cell indices (ascending)
-    z: np.ndarray  # inverse-variance mean of the highest cluster
-    variance: np.ndarray  # 1 / Σ 1/σ²
-    lowest: np.ndarray  # min z + 3σ over the used points
-    keep: np.ndarray | None  # per point: used (in the highest surface); None: all are
-    below_top: np.ndarray | None = None  # per point: cell's highest z − z (0: a highest point)
-
-    def points_used(self, cells: np.ndarray, took: np.ndarray, n_cells: int) -> int:
-        """Number of used points (of the cloud's ``cells``) in the cells where ``took``."""
-        if took.all():  # every touched cell: all used points except those outside the map
-            outside = cells == n_cells
-            if self.keep is None:
-                return len(cells) - int(np.count_nonzero(outside))
-            return int(np.count_nonzero(self.keep)) - int(np.count_nonzero(self.keep[outside]))
-        mask = np.zeros(n_cells + 1, dtype=bool)
-        mask[self.cells[took]] = True
-        sel = mask[cells]
-        if self.keep is not None:
-            sel &= self.keep
-        return int(np.count_nonzero(sel))
-
-
-def cell_measurements(
-    cells: np.ndarray, z: np.ndarray, variances: np.ndarray, n_cells: int, params: UpdateParams
-) -> CellMeasurements:
-    """One measurement per touched cell from the points of its highest surface.
-
-    Points whose height lies within ``thr·√(2·max(σ_k², min_variance))`` of the cell's highest
-    point are fused by inverse-variance weighting (points with σ² = 0 are exact: their mean,
-    variance 0); lower points are ignored. Reductions are bincount / ufunc.at, no sorting.
+    The kernel leaves every entry it touched back at its initial value, so one scratch serves
+    every cloud of a map of ``n_cells`` cells without clearing the whole map each time.
     """
-    thr = float(params.mahalanobis_distance_threshold)
-    zf = np.asarray(z, dtype=np.float32)
-    v = np.asarray(variances, dtype=np.float32)
-    size = n_cells + 1  # index n_cells collects points outside the map (ignored)
-    zmax = np.full(size, -np.inf, dtype=np.float32)
-    np.maximum.at(zmax, cells, zf)
-    if float(v.max()) <= params.min_variance:  # common: every band is the floor's
-        band = np.float32(thr * np.sqrt(2.0 * params.min_variance))
-    else:
-        band = np.maximum(v, np.float32(params.min_variance))
-        band *= np.float32(2.0 * thr * thr)
-        np.sqrt(band, out=band)
-    drop = zmax[cells]
-    drop -= zf
-    keep = drop <= band
-    touched = np.flatnonzero(zmax[:n_cells] > -np.inf)
-    any_exact = not float(v.min()) > 0.0
-    exact = v <= 0.0 if any_exact else None
-    all_kept = bool(keep.all())
-    rejected = None if all_kept else ~keep
-    with np.errstate(divide="ignore"):
-        inv = np.float32(1.0) / v  # float32 is plenty for weights; bincount sums in float64
-    if exact is not None:
-        inv[exact] = 0.0
-    if rejected is not None:
-        inv[rejected] = 0.0
-    info = np.bincount(cells, inv, minlength=size)
-    inv *= zf
-    zsum = np.bincount(cells, inv, minlength=size)
-    top = np.sqrt(v) if exact is None else np.sqrt(np.maximum(v, 0.0, dtype=np.float32))
-    top *= 3.0
-    top += zf
-    if rejected is not None:
-        top[rejected] = np.inf
-    lowest = np.full(size, np.inf, dtype=np.float32)
-    np.minimum.at(lowest, cells, top)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        meas_z = zsum[touched] / info[touched]
-        meas_var = 1.0 / info[touched]
-    if exact is not None:
-        sel = exact & keep
-        n_exact = np.bincount(cells[sel], minlength=size)[touched]
-        z_exact = np.bincount(cells[sel], zf[sel], minlength=size)[touched]
-        has = n_exact > 0
-        meas_z[has] = z_exact[has] / n_exact[has]
-        meas_var[has] = 0.0
-    return CellMeasurements(
-        touched,
-        meas_z,
-        meas_var,
-        lowest[touched].astype(np.float64),
-        None if all_kept else keep,
-        drop,
-    )
+
+    def __init__(self, n_cells: int) -> None:
+        size = n_cells + 1
+        self.n_cells = n_cells
+        self.zmax = np.full(size, -np.inf, dtype=np.float32)
+        self.info = np.zeros(size, dtype=np.float64)
+        self.zsum = np.zeros(size, dtype=np.float64)
+        self.lowest = np.full(size, np.inf, dtype=np.float32)
+        self.bits = np.zeros(size, dtype=np.uint32)
+        self.n_exact = np.zeros(size, dtype=np.int64)
+        self.z_exact = np.zeros(size, dtype=np.float64)
+        self.n_keep = np.zeros(size, dtype=np.int64)
+        self.n_out = np.full(size, -1, dtype=np.int64)
+        self._points = np.empty((4, 0), dtype=np.float32)
+        self._touched = np.empty(0, dtype=np.int64)
+
+    def point_buffers(self, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+        """(4, n) float32 and (n,) int64 per-point work arrays (grown, never shrunk).
+
+        Kept between clouds: fresh multi-MB arrays for every cloud cost more in page faults
+        than the kernel's work on them.
+        """
+        if self._touched.size < n_points:
+            capacity = max(n_points, 2 * self._touched.size)
+            self._points = np.empty((4, capacity), dtype=np.float32)
+            self._touched = np.empty(capacity, dtype=np.int64)
+        return self._points[:, :n_points], self._touched[:n_points]
 
 
 def measurement_update(
@@ -156,117 +101,290 @@ def measurement_update(
     sensor_position: np.ndarray,
     time_now: float,
     params: UpdateParams,
+    scratch: UpdateScratch | None = None,
 ) -> UpdateCounts:
     """Fuse points (flat buffer cell index, height, variance) into flat raw-map layers in place.
 
-    A cell index equal to the number of cells marks a point outside the map (ignored).
+    A cell index outside ``0 … n_cells − 1`` (the mapper uses ``n_cells``) marks a point outside
+    the map; points with a NaN height or variance are ignored too.
 
     ``layers`` maps the raw layer names to 1-D float32 views of the map's arrays. ``colors`` is
-    None or (N,) float32 packed RGB.
+    None or (N,) float32 packed RGB. ``scratch``: work arrays to reuse between calls (one is
+    made when None or of another map size).
     """
     counts = UpdateCounts(points=len(cells))
     if len(cells) == 0:
         return counts
-    thr = float(params.mahalanobis_distance_threshold)
     n_cells = layers["elevation"].size
-    meas = cell_measurements(cells, z, variances, n_cells, params)
-    target, meas_z, meas_var = meas.cells, meas.z, meas.variance
-    n_groups = len(target)
-
-    elev = layers["elevation"]
-    var = layers["variance"]
-    h0 = elev[target].astype(np.float64)
-    v0 = var[target].astype(np.float64)
-    t0 = layers["time"][target].astype(np.float64)
-    valid = np.isfinite(h0) & np.isfinite(v0)
-
-    with np.errstate(divide="ignore", invalid="ignore"):
-        distance = np.abs(meas_z - h0) / np.sqrt(v0)
-    in_gate = ~(distance > thr)  # NaN (0/0: same height, zero variance) counts as inside
-    recent = (time_now - t0) <= params.scanning_duration
-    init = ~valid
-    fuse = valid & in_gate
-    outside = valid & ~in_gate
-    ignore = outside & recent & (h0 > meas_z)
-    raise_ = outside & recent & ~(h0 > meas_z)
-    noise = outside & ~recent
-
-    new_h = h0.copy()
-    new_v = v0.copy()
-    new_h[init] = meas_z[init]
-    new_v[init] = meas_var[init]
-    denom = v0[fuse] + meas_var[fuse]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fh = np.where(
-            denom > 0,
-            (v0[fuse] * meas_z[fuse] + meas_var[fuse] * h0[fuse]) / denom,
-            0.5 * (h0[fuse] + meas_z[fuse]),
-        )
-        fv = np.where(denom > 0, v0[fuse] * meas_var[fuse] / denom, 0.0)
-    new_h[fuse] = fh
-    new_v[fuse] = fv
-    a = float(params.increase_height_alpha)
-    new_h[raise_] = a * h0[raise_] + (1.0 - a) * meas_z[raise_]
-    new_v[raise_] = a * v0[raise_] + (1.0 - a) * meas_var[raise_]
-    if noise.any():
-        # every point of the cell outside the gate of the prior adds multi_height_noise
-        noisy = np.zeros(n_cells + 1, dtype=bool)
-        noisy[target[noise]] = True
-        sel = noisy[cells]
-        pc = cells[sel]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out_pt = np.abs(np.asarray(z)[sel] - elev[pc]) / np.sqrt(var[pc]) > thr
-        n_out = np.bincount(pc[out_pt], minlength=n_cells + 1)[target]
-        new_v[noise] += params.multi_height_noise * n_out[noise]
-
-    elev[target] = new_h
-    var[target] = new_v
-    took = init | fuse
-    tcells = target[took]
-    layers["time"][tcells] = time_now
-    layers["horizontal_variance_x"][tcells] = params.min_horizontal_variance
-    layers["horizontal_variance_y"][tcells] = params.min_horizontal_variance
-    layers["horizontal_variance_xy"][tcells] = 0.0
-    if colors is not None:
-        _colour_of_highest(layers["color"], tcells, cells, meas.below_top, colors, n_cells=n_cells)
-    low0 = layers["lowest_scan_point"][tcells].astype(np.float64)
-    cand = meas.lowest[took]
-    lower = ~(cand >= low0)  # NaN prior → take the candidate
-    lcells = tcells[lower]
-    layers["lowest_scan_point"][lcells] = cand[lower]
-    layers["sensor_x_at_lowest_scan"][lcells] = sensor_position[0]
-    layers["sensor_y_at_lowest_scan"][lcells] = sensor_position[1]
-    layers["sensor_z_at_lowest_scan"][lcells] = sensor_position[2]
-
-    counts.points_used = meas.points_used(cells, took, n_cells)
-    counts.cells = n_groups
-    counts.cells_initialized = int(init.sum())
-    counts.cells_fused = int(fuse.sum())
-    counts.cells_ignored = int(ignore.sum())
-    counts.cells_raised = int(raise_.sum())
-    counts.cells_noise = int(noise.sum())
+    if scratch is None or scratch.n_cells != n_cells:
+        scratch = UpdateScratch(n_cells)
+    zf = np.ascontiguousarray(z, dtype=np.float32)
+    vf = np.ascontiguousarray(variances, dtype=np.float32)
+    cell_idx = np.ascontiguousarray(cells, dtype=np.int64)
+    if colors is None:
+        packed = np.zeros(0, dtype=np.uint32)
+    else:
+        packed = np.ascontiguousarray(colors, dtype=np.float32).view(np.uint32)
+    # one band for all points when every variance is at the floor (as the band's formula gives)
+    uniform_band = bool(float(vf.max()) <= params.min_variance)
+    thr = float(params.mahalanobis_distance_threshold)
+    sensor = np.asarray(sensor_position, dtype=np.float64)
+    flat = {name: layers[name] for name in _KERNEL_LAYERS}
+    per_point, touched = scratch.point_buffers(len(cell_idx))
+    result = _update_kernel(
+        cell_idx,
+        zf,
+        vf,
+        packed,
+        *(flat[name] for name in _KERNEL_LAYERS[:-1]),
+        flat["color"].view(np.uint32),
+        scratch.zmax,
+        scratch.info,
+        scratch.zsum,
+        scratch.lowest,
+        scratch.bits,
+        scratch.n_exact,
+        scratch.z_exact,
+        scratch.n_keep,
+        scratch.n_out,
+        *per_point,
+        touched,
+        uniform_band,
+        np.float32(thr * np.sqrt(2.0 * params.min_variance)),
+        np.float32(params.min_variance),
+        np.float32(2.0 * thr * thr),
+        thr,
+        np.float32(thr),
+        float(time_now),
+        float(params.scanning_duration),
+        float(params.increase_height_alpha),
+        float(params.multi_height_noise),
+        np.float32(params.min_horizontal_variance),
+        np.float32(time_now),
+        np.float32(sensor[0]),
+        np.float32(sensor[1]),
+        np.float32(sensor[2]),
+    )
+    (
+        counts.points_used,
+        counts.cells,
+        counts.cells_initialized,
+        counts.cells_fused,
+        counts.cells_ignored,
+        counts.cells_raised,
+        counts.cells_noise,
+    ) = (int(v) for v in result)
     return counts
 
 
-def _colour_of_highest(
-    color_layer: np.ndarray,
-    target: np.ndarray,
-    cells: np.ndarray,
-    below_top: np.ndarray,
-    colors: np.ndarray,
-    *,
-    n_cells: int,
-) -> None:
-    """Give ``target`` cells the colour of their highest point (ties: the larger 0xRRGGBB).
+# the raw layers the kernel reads and writes, in its argument order (colour last, as bits)
+_KERNEL_LAYERS = (
+    "elevation",
+    "variance",
+    "time",
+    "horizontal_variance_x",
+    "horizontal_variance_y",
+    "horizontal_variance_xy",
+    "lowest_scan_point",
+    "sensor_x_at_lowest_scan",
+    "sensor_y_at_lowest_scan",
+    "sensor_z_at_lowest_scan",
+    "color",
+)
 
-    ``below_top``: per point, the height of its cell's highest point minus its own (0 for the
-    highest points, from the cell measurements).
-    """
-    top = np.flatnonzero(below_top == 0.0)
-    bits = np.zeros(n_cells + 1, dtype=np.uint32)
-    packed = np.asarray(colors, dtype=np.float32).view(np.uint32)
-    np.maximum.at(bits, cells[top], packed[top])
-    color_layer[target] = bits[target].view(np.float32)
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _update_kernel(  # noqa: PLR0917 - one compiled pass, flat args
+    cells,
+    z,
+    v,
+    packed,
+    elev,
+    var,
+    time_layer,
+    hvx,
+    hvy,
+    hvxy,
+    lowest_layer,
+    sensor_x,
+    sensor_y,
+    sensor_z,
+    color_bits,
+    zmax,
+    info,
+    zsum,
+    lowest,
+    bits,
+    n_exact,
+    z_exact,
+    n_keep,
+    n_out,
+    band,
+    inv,
+    weighted,
+    top,
+    touched,
+    uniform_band,
+    band_floor,
+    min_variance,
+    band_factor,
+    thr,
+    thr32,
+    time_now,
+    scanning_duration,
+    alpha,
+    multi_height_noise,
+    min_hv,
+    time32,
+    sx,
+    sy,
+    sz,
+):
+    """The rule of the module docstring in three passes over the points and two over cells."""
+    n_cells = elev.size
+    n_points = cells.size
+    has_color = packed.size == n_points
+    # pass 0 (no scatter, vectorizes): per-point band, weight, weighted height and z + 3σ;
+    # a negative band marks a point to ignore (outside the map, NaN height or variance)
+    for k in range(n_points):
+        c = cells[k]
+        zk = z[k]
+        vk = v[k]
+        bk = band_floor if uniform_band else np.sqrt(max(vk, min_variance) * band_factor)
+        ignored = (c < 0) | (c >= n_cells) | np.isnan(zk) | np.isnan(vk)  # no branch: vectorizes
+        band[k] = np.float32(-1.0) if ignored else bk
+        ik = np.float32(1.0) / vk if vk > 0 else np.float32(0.0)
+        inv[k] = ik
+        weighted[k] = ik * zk
+        top[k] = np.sqrt(max(vk, np.float32(0.0))) * np.float32(3.0) + zk
+    # pass 1: the highest point of each cell (and the list of touched cells)
+    n_touched = 0
+    for k in range(n_points):
+        if band[k] < 0:
+            continue
+        c = cells[k]
+        if zmax[c] == -np.inf:
+            touched[n_touched] = c
+            n_touched += 1
+        zmax[c] = max(zmax[c], z[k])
+    # pass 2: inverse-variance sums over the highest surface, lowest z + 3σ, colour of the top.
+    # Neighbouring points often share a cell: a run of them is summed in registers, loaded
+    # and stored once (the same operations in the same order as one by one).
+    cur = -1
+    cur_zmax = cur_low = np.float32(0.0)
+    cur_info = cur_zsum = 0.0
+    cur_keep = 0
+    for k in range(n_points):
+        if band[k] < 0:
+            continue
+        c = cells[k]
+        if c != cur:
+            if cur >= 0:
+                info[cur] = cur_info
+                zsum[cur] = cur_zsum
+                n_keep[cur] = cur_keep
+                lowest[cur] = cur_low
+            cur = c
+            cur_zmax = zmax[c]
+            cur_info = info[c]
+            cur_zsum = zsum[c]
+            cur_keep = n_keep[c]
+            cur_low = lowest[c]
+        drop = cur_zmax - z[k]
+        if drop <= band[k]:
+            cur_keep += 1
+            if v[k] > 0:
+                cur_info += inv[k]
+                cur_zsum += weighted[k]
+            else:
+                n_exact[c] += 1
+                z_exact[c] += z[k]
+            cur_low = min(cur_low, top[k])
+        if has_color and drop == 0:
+            bits[c] = max(bits[c], packed[k])
+    if cur >= 0:
+        info[cur] = cur_info
+        zsum[cur] = cur_zsum
+        n_keep[cur] = cur_keep
+        lowest[cur] = cur_low
+    # cells: gate the consolidated measurement against the prior
+    n_init = n_fuse = n_ignore = n_raise = n_noise = points_used = 0
+    for j in range(n_touched):
+        c = touched[j]
+        if n_exact[c] > 0:
+            mz = z_exact[c] / n_exact[c]
+            mv = 0.0
+        else:
+            mz = zsum[c] / info[c]
+            mv = 1.0 / info[c]
+        h0 = np.float64(elev[c])
+        v0 = np.float64(var[c])
+        t0 = np.float64(time_layer[c])
+        recent = (time_now - t0) <= scanning_duration
+        took = False
+        if not (np.isfinite(h0) and np.isfinite(v0)):
+            n_init += 1
+            elev[c] = mz
+            var[c] = mv
+            took = True
+        elif not (abs(mz - h0) / np.sqrt(v0) > thr):  # NaN (0/0) counts as inside the gate
+            n_fuse += 1
+            denom = v0 + mv
+            if denom > 0:
+                elev[c] = (v0 * mz + mv * h0) / denom
+                var[c] = v0 * mv / denom
+            else:
+                elev[c] = 0.5 * (h0 + mz)
+                var[c] = 0.0
+            took = True
+        elif recent and h0 > mz:
+            n_ignore += 1
+        elif recent:
+            n_raise += 1
+            elev[c] = alpha * h0 + (1.0 - alpha) * mz
+            var[c] = alpha * v0 + (1.0 - alpha) * mv
+        else:
+            n_noise += 1
+            n_out[c] = 0  # a noise cell: its points outside the prior's gate are counted below
+        if took:
+            points_used += n_keep[c]
+            time_layer[c] = time32
+            hvx[c] = min_hv
+            hvy[c] = min_hv
+            hvxy[c] = 0.0
+            if has_color:
+                color_bits[c] = bits[c]
+            cand = np.float64(lowest[c])
+            if not (cand >= np.float64(lowest_layer[c])):  # NaN prior: take the candidate
+                lowest_layer[c] = lowest[c]
+                sensor_x[c] = sx
+                sensor_y[c] = sy
+                sensor_z[c] = sz
+    if n_noise:
+        # every point of a noise cell outside the gate of the prior adds multi_height_noise
+        for k in range(n_points):
+            if band[k] < 0 or n_out[cells[k]] < 0:
+                continue
+            c = cells[k]
+            if abs(z[k] - elev[c]) / np.sqrt(var[c]) > thr32:
+                n_out[c] += 1
+        for j in range(n_touched):
+            c = touched[j]
+            if n_out[c] >= 0:
+                var[c] = np.float64(var[c]) + multi_height_noise * n_out[c]
+    # leave the scratch as found
+    for j in range(n_touched):
+        c = touched[j]
+        zmax[c] = -np.inf
+        info[c] = 0.0
+        zsum[c] = 0.0
+        lowest[c] = np.inf
+        bits[c] = 0
+        n_exact[c] = 0
+        z_exact[c] = 0.0
+        n_keep[c] = 0
+        n_out[c] = -1
+    return (points_used, n_touched, n_init, n_fuse, n_ignore, n_raise, n_noise)
 
 
 def clean(

@@ -13,7 +13,9 @@ more a yaw uncertainty moves it.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from gridmap.mapping.config import MotionUpdateConfig
@@ -93,6 +95,32 @@ class RobotMotionMapUpdater:
         # A covariance that shrank (e.g. after a localisation fix) carries no process noise.
         return nearest_psd(rel)
 
+    def step(self, pose: np.ndarray, covariance: np.ndarray, stamp: int) -> MotionIncrement | None:
+        """The motion since the previous call as a :class:`MotionIncrement`, or None.
+
+        None when nothing is to be done (first call, or the same stamp as before).
+        """
+        factors = np.ones((6, 6))
+        np.fill_diagonal(factors, self.scale)
+        scaled = covariance * factors  # the original scales the diagonal only
+        reduced = reduced_covariance(pose[:3, :3], scaled)
+        if self.previous_pose is None or self.previous_reduced is None:
+            self.previous_pose, self.previous_reduced, self.previous_stamp = pose, reduced, stamp
+            return None
+        if self.previous_stamp == stamp:
+            return None
+        rel = self.relative_covariance(pose, reduced)
+        rot = pose[:3, :3]
+        prev = self.previous_pose
+        increment = MotionIncrement(
+            translation=np.diag(rot @ rel[:3, :3] @ rot.T),  # J_r = −C_MB
+            yaw_variance=float(rel[3, 3]),
+            previous_position=prev[:3, 3].copy(),
+            previous_z_axis=prev[:3, 2].copy(),  # C_{M B_{k-1}} e_z
+        )
+        self.previous_pose, self.previous_reduced, self.previous_stamp = pose, reduced, stamp
+        return increment
+
     def update(
         self,
         pose: np.ndarray,
@@ -108,32 +136,77 @@ class RobotMotionMapUpdater:
         None when nothing is to be done (first call, or the same stamp as before). Cells with a
         non-finite elevation get NaN increments.
         """
-        factors = np.ones((6, 6))
-        np.fill_diagonal(factors, self.scale)
-        scaled = covariance * factors  # the original scales the diagonal only
-        reduced = reduced_covariance(pose[:3, :3], scaled)
-        if self.previous_pose is None or self.previous_reduced is None:
-            self.previous_pose, self.previous_reduced, self.previous_stamp = pose, reduced, stamp
-            return None
-        if self.previous_stamp == stamp:
-            return None
-        rel = self.relative_covariance(pose, reduced)
-        position_cov = rel[:3, :3]
-        yaw_var = rel[3, 3]
-        rot = pose[:3, :3]
-        translation = np.diag(rot @ position_cov @ rot.T)  # J_r = −C_MB
+        increment = self.step(pose, covariance, stamp)
+        return None if increment is None else increment.for_cells(cell_x, cell_y, elevation)
 
-        prev = self.previous_pose
-        c = prev[:3, 2]  # C_{M B_{k-1}} e_z
-        rx = cell_x - prev[0, 3]
-        ry = cell_y - prev[1, 3]
-        rz = elevation.astype(np.float64) - prev[2, 3]
+
+@dataclass
+class MotionIncrement:
+    """The variance growth of one motion step: translation part and yaw part."""
+
+    translation: np.ndarray  # (3,) variance added along map x, y, z
+    yaw_variance: float
+    previous_position: np.ndarray  # (3,) robot position at the previous step
+    previous_z_axis: np.ndarray  # (3,) the previous robot z axis in the map frame
+
+    def for_cells(
+        self, cell_x: np.ndarray, cell_y: np.ndarray, elevation: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Increments (variance, hvx, hvy, hvxy) for cells at (x, y, elevation), any shape."""
+        t = self.translation
+        p = self.previous_position
+        c = self.previous_z_axis
+        rx = cell_x - p[0]
+        ry = cell_y - p[1]
+        rz = elevation.astype(np.float64) - p[2]
         # J_R e_z = −r × c
         ux = ry * c[2] - rz * c[1]
         uy = rz * c[0] - rx * c[2]
-        var_inc = np.where(np.isfinite(rz), translation[2], np.nan)
-        hvx = translation[0] + yaw_var * ux * ux
-        hvy = translation[1] + yaw_var * uy * uy
-        hvxy = yaw_var * ux * uy
-        self.previous_pose, self.previous_reduced, self.previous_stamp = pose, reduced, stamp
+        var_inc = np.where(np.isfinite(rz), t[2], np.nan)
+        hvx = t[0] + self.yaw_variance * ux * ux
+        hvy = t[1] + self.yaw_variance * uy * uy
+        hvxy = self.yaw_variance * ux * uy
         return var_inc, hvx, hvy, hvxy
+
+    def apply(self, layers: dict[str, np.ndarray], cell_x: np.ndarray, cell_y: np.ndarray) -> None:
+        """Add the increments in place to the valid cells of 2-D raw-map layers.
+
+        ``cell_x`` (rows) and ``cell_y`` (columns): the cell centres of the buffer's rows and
+        columns (``GridMap.cell_axes``). A cell is valid with a finite elevation and variance;
+        the others are left alone. The same arithmetic as :meth:`for_cells`, one compiled pass.
+        """
+        _apply_increment(
+            layers["elevation"],
+            layers["variance"],
+            layers["horizontal_variance_x"],
+            layers["horizontal_variance_y"],
+            layers["horizontal_variance_xy"],
+            np.ascontiguousarray(cell_x, dtype=np.float64),
+            np.ascontiguousarray(cell_y, dtype=np.float64),
+            *(float(v) for v in self.translation),
+            self.yaw_variance,
+            *(float(v) for v in self.previous_position),
+            *(float(v) for v in self.previous_z_axis),
+        )
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _apply_increment(  # noqa: PLR0917 - compiled kernel, flat arguments
+    elevation, variance, hvx, hvy, hvxy, cell_x, cell_y, tx, ty, tz, yaw, px, py, pz, cx, cy, cz
+):
+    n0, n1 = elevation.shape
+    var_inc = np.float32(tz)
+    for i in range(n0):
+        rx = cell_x[i] - px
+        for j in range(n1):
+            h = elevation[i, j]
+            if not (np.isfinite(h) and np.isfinite(variance[i, j])):
+                continue
+            ry = cell_y[j] - py
+            rz = np.float64(h) - pz
+            ux = ry * cz - rz * cy
+            uy = rz * cx - rx * cz
+            variance[i, j] += var_inc
+            hvx[i, j] += np.float32(tx + yaw * ux * ux)
+            hvy[i, j] += np.float32(ty + yaw * uy * uy)
+            hvxy[i, j] += np.float32(yaw * ux * uy)
