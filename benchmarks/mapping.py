@@ -1,10 +1,11 @@
 """Benchmark the elevation mapper: one 640×480 structured-light frame into a 2.5 × 2.5 m map.
 
 Run: ``python benchmarks/mapping.py [--repeats N]``. Prints the median time per stage of
-``ElevationMapper.add_point_cloud`` (transform, variance, filtering, update, clean), the full
-call, and the fusion of the full map, each with the ratio against a straightforward numpy
-implementation measured in the same run (which also cross-checks the results). Single-threaded:
-BLAS/OpenMP thread pools are limited to one thread before numpy is imported.
+``ElevationMapper.add_point_cloud`` (points = the compiled per-point front end of filters,
+transform, variances and cell indices; update; clean; motion), the full call, and the fusion
+of the full map, each with the ratio against a straightforward numpy implementation measured in
+the same run (which also cross-checks the results). Single-threaded: BLAS/OpenMP thread pools
+are limited to one thread before numpy is imported.
 """
 
 from __future__ import annotations
@@ -205,7 +206,7 @@ def main() -> None:
         f"{'ref cpu ms':>11s} {'ratio':>7s}"
     )
     n = stats.points_in
-    for key in ("filtering", "transform", "variance", "update", "clean", "motion"):
+    for key in ("points", "update", "clean", "motion"):
         if key in wall:
             print(f"  {key:34s} {wall[key]:8.2f} {cpu[key]:8.2f} {n / cpu[key] / 1e3:10.1f}")
 

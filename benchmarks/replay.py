@@ -11,7 +11,8 @@ the machine's cores are shared, so CPU time is the steadier figure), frames/s an
 of real time (log seconds per second) by each, and each stage's share. The reference rows
 measured in the same run are "read only" (decoding every message of the log, no mapping: the
 floor any replay pays) and real time itself (1×). The target is ≥ 3× real time for the mapping
-run.
+run. "steady ×" leaves out the setup before the first message (opening the log, choosing topics
+and frames: ~0.4 s, a fixed cost that a 10 s log feels and a long one does not).
 """
 
 from __future__ import annotations
@@ -59,7 +60,10 @@ def read_only(log: Path) -> tuple[float, float, int]:
     with open_log(log) as reader:
         for message in reader.messages():
             if message.topic == "/camera/depth/points":
-                pointcloud2_to_array(message.msg)
+                # decoded as replay decodes them for the mapper: x, y, z as a view, no filtering
+                pointcloud2_to_array(
+                    message.msg, fields=[], remove_nans=False, remove_zeros=False, copy=False
+                )
                 frames += 1
     return time.perf_counter() - t0, time.process_time() - c0, frames
 
@@ -101,7 +105,7 @@ def main() -> None:
     read_time = statistics.median(r[0] for r in reads)
     read_cpu = statistics.median(r[1] for r in reads)
     frames = reads[0][2]
-    rows.append(("read only (reference)", read_time, read_cpu, frames, args.duration, {}))
+    rows.append(("read only (reference)", read_time, read_cpu, frames, args.duration, {}, None))
     configs = ["map only", "map, decimate 2", "map, decimate 4"]
     if args.outputs:
         configs += ["map + bag", "map + rrd", "map + rrd, decimate 4"]
@@ -114,7 +118,10 @@ def main() -> None:
         median = statistics.median(walls)
         cpu = statistics.median(r[1] for r in results)
         best = summaries[walls.index(median)]
-        rows.append((name, median, cpu, best.frames_used, best.log_seconds, best.stage_seconds))
+        steady = statistics.median(s.wall_seconds - s.setup_seconds for s in summaries)
+        rows.append(
+            (name, median, cpu, best.frames_used, best.log_seconds, best.stage_seconds, steady)
+        )
         mapper_rows.append((name, best.frames_used, best.mapper_seconds))
 
     print(
@@ -123,18 +130,19 @@ def main() -> None:
     )
     print(
         f"{'run':24} {'wall [s]':>9} {'frames/s':>9} {'× real time':>12} "
-        f"{'CPU [s]':>8} {'frames/s':>9} {'× real time':>12}  stage shares"
+        f"{'CPU [s]':>8} {'frames/s':>9} {'× real time':>12} {'steady ×':>9}  stage shares"
     )
-    for name, wall, cpu, n, log_seconds, stages in rows:
+    for name, wall, cpu, n, log_seconds, stages, steady in rows:
         total = sum(stages.values()) or 1.0
         shares = ", ".join(
             f"{stage} {100 * secs / total:.0f}%"
             for stage, secs in sorted(stages.items(), key=lambda kv: -kv[1])
             if secs / total >= 0.005
         )
+        steady_text = "" if steady is None else f"{log_seconds / steady:.2f}"
         print(
             f"{name:24} {wall:9.2f} {n / wall:9.1f} {log_seconds / wall:12.2f} "
-            f"{cpu:8.2f} {n / cpu:9.1f} {log_seconds / cpu:12.2f}  {shares}"
+            f"{cpu:8.2f} {n / cpu:9.1f} {log_seconds / cpu:12.2f} {steady_text:>9}  {shares}"
         )
     print(
         f"{'real time (reference)':24} {args.duration:9.2f} {frames / args.duration:9.1f} "

@@ -148,6 +148,8 @@ class ReplaySummary:
     mapper_seconds: dict[str, float] = field(default_factory=dict)
     outputs: dict[str, Path] = field(default_factory=dict)
     wall_seconds: float = 0.0
+    #: of ``wall_seconds``: opening the log, choosing topics and frames, before the first message
+    setup_seconds: float = 0.0
     log_seconds: float = 0.0
     final_map: Any = None
     fused_map: Any = None
@@ -207,7 +209,8 @@ class ReplaySummary:
             out.append(
                 f"replayed {self.log_seconds:.1f} s of log in {self.wall_seconds:.1f} s "
                 f"({self.log_seconds / self.wall_seconds:.1f}× real time, "
-                f"{self.frames_used / self.wall_seconds:.1f} frames/s)"
+                f"{self.frames_used / self.wall_seconds:.1f} frames/s; "
+                f"{self.setup_seconds:.1f} s of it setup)"
             )
         for kind, path in self.outputs.items():
             out.append(f"{kind}: {path}")
@@ -800,16 +803,18 @@ class Replay:
                 if self.options.decimate > 1:
                     cloud = decimated_cloud(item.msg, self.options.decimate)
                 else:
-                    # the mapper needs x, y, z and the colour: no other field is gathered
-                    cloud = pointcloud2_to_array(item.msg, fields=[])
+                    # The mapper needs x, y, z and the colour: no other field is gathered. It
+                    # drops NaN and (0, 0, 0) points itself in its compiled pass, so x, y, z
+                    # stay a view into the message (no copy, no filtering pass here).
+                    cloud = pointcloud2_to_array(
+                        item.msg, fields=[], remove_nans=False, remove_zeros=False, copy=False
+                    )
             except GridMapError as error:
                 summary.skipped["bad_cloud"] += 1
                 self._warn(f"{item.topic} at {item.stamp} ns: {error}")
                 return
         decode_ms = 1000.0 * (time.perf_counter() - t_decode)
-        n_points = len(cloud.xyz)
-        summary.points_in += n_points
-        if n_points == 0:
+        if len(cloud.xyz) == 0:
             summary.skipped["empty"] += 1
             return
         with self._timed("update"):
@@ -827,6 +832,11 @@ class Replay:
                 summary.skipped["mapper"] += 1
                 self._warn(f"{item.topic} at {item.stamp} ns: {error}")
                 return
+        n_points = int(getattr(result, "points_finite", len(cloud.xyz)))  # valid returns
+        summary.points_in += n_points
+        if n_points == 0:
+            summary.skipped["empty"] += 1
+            return
         if getattr(result, "skipped", ""):
             summary.skipped[f"mapper: {result.skipped}"] += 1
             return
@@ -883,9 +893,11 @@ class Replay:
             )
         max_points = self.options.rrd_max_points
         if 0 < max_points < len(xyz):
-            # The evenly spaced points log_point_cloud would keep (the decoded cloud holds only
-            # finite points), picked without its passes over all of them: ~11 ms a 640×480 frame.
+            # Evenly spaced points, picked without passes over all of them (~11 ms a 640×480
+            # frame); the cloud still holds the invalid returns: NaN (log_point_cloud drops
+            # them) and (0, 0, 0), dropped here.
             xyz = xyz[np.linspace(0, len(xyz) - 1, max_points).astype(np.int64)]
+        xyz = xyz[np.any(xyz != 0, axis=1)]
         log_point_cloud(rec, f"{sensor_path}/cloud", xyz, max_points=max_points)
         # Per frame: point counts and the time of each stage of this frame (ms).
         log_scalars(rec, scalars, prefix="stats")
@@ -1054,6 +1066,7 @@ class Replay:
                 self.progress.start(self._frames_in_window(reader, summary.frames_total))
                 first_time = last_time = None
                 interrupted = False
+                summary.setup_seconds = time.perf_counter() - wall_start
                 try:
                     with self._timed("read"):
                         stream = reader.messages(topics, start_ns, end_ns)
@@ -1225,6 +1238,9 @@ def decimated_cloud(msg: Any, step: int) -> Any:
         width=sub.shape[1],
         fields=[],
         source="PointCloud2",
+        remove_nans=False,  # the mapper drops invalid points itself
+        remove_zeros=False,
+        copy=False,
     )
 
 

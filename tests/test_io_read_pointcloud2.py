@@ -335,7 +335,9 @@ def test_copy_false_gives_a_read_only_view_only_when_nothing_is_removed(store) -
     xyz[4, 1] = np.nan
     msg = array_to_pointcloud2(store, xyz)
     data = np.asarray(msg.data)
-    view = pointcloud2_to_array(msg, remove_nans=False, remove_zeros=False, copy=False).xyz
+    cloud = pointcloud2_to_array(msg, remove_nans=False, remove_zeros=False, copy=False)
+    view = cloud.xyz
+    assert cloud.index is None  # point k is pixel k
     np.testing.assert_array_equal(view, xyz)
     assert np.shares_memory(view, data) and not view.flags.writeable
     copied = pointcloud2_to_array(msg, remove_nans=False, remove_zeros=False).xyz

@@ -651,3 +651,26 @@ def test_mcap_overlapping_chunks_come_out_as_rosbags_orders_them(tmp_path: Path,
         assert times == sorted(times) and len(set(times)) < len(times)
     finally:
         reference.close()
+
+
+def test_large_records_are_memory_mapped_and_truncation_is_still_an_error(tmp_path: Path) -> None:
+    import io
+
+    from rosbags.rosbag2 import storage_mcap
+
+    from gridmap.io.reader import _MAP_MIN_BYTES, _read_at
+
+    payload = np.random.default_rng(0).integers(0, 256, 3 * _MAP_MIN_BYTES, dtype=np.uint8)
+    path = tmp_path / "records.bin"
+    path.write_bytes(payload.tobytes())
+    offset, size = 12_345, 2 * _MAP_MIN_BYTES  # not at a page boundary
+    with path.open("rb") as bio:
+        mapped = _read_at(bio, offset, size)
+        assert isinstance(mapped, memoryview) and mapped.readonly
+        assert bytes(mapped) == payload[offset : offset + size].tobytes()
+        assert bytes(_read_at(bio, 7, 4)) == payload[7:11].tobytes()  # small: a plain read
+        with pytest.raises(storage_mcap.ReaderError, match="Truncated record at offset"):
+            _read_at(bio, 2 * _MAP_MIN_BYTES, 2 * _MAP_MIN_BYTES)
+    # no file descriptor: read as before
+    data = _read_at(io.BytesIO(payload.tobytes()), offset, size)
+    assert bytes(data) == payload[offset : offset + size].tobytes()

@@ -57,7 +57,7 @@ def test_layers_and_a_single_point():
     assert m.at("variance", idx) == pytest.approx(SIGMA**2)
     assert m.at("sensor_z_at_lowest_scan", idx) == pytest.approx(1.0)
     assert m.timestamp == 10**9
-    assert set(stats.timings) >= {"transform", "variance", "filtering", "update", "clean"}
+    assert set(stats.timings) == {"motion", "points", "update", "clean"}
     fused = mapper.fuse()
     assert fused.layers[:4] == list(FUSED_LAYERS)
     assert fused.at("elevation", fused.get_index((0.02, 0.03))) == pytest.approx(0.2)
@@ -228,30 +228,6 @@ def test_fuse_submap():
         assert sub.at("elevation", idx) == whole.at("elevation", whole.get_index(pos))
 
 
-def test_cell_indices_match_the_core_on_a_moved_map():
-    for position, spread in (((0.37, -0.52), 1.5), ((812.3, -97.1), 1.5)):
-        mapper = ElevationMapper(_cfg(length_in_x=1.3, length_in_y=0.9, resolution=0.05))
-        m = mapper.raw_map
-        m.move(position)
-        rng = np.random.default_rng(6)
-        pts = (rng.uniform(-spread, spread, (5000, 2)) + m.position).astype(np.float32)
-        # every cell edge (and its float32 neighbours) along both axes
-        k = np.arange(int(m.size.max()) + 2)[:, None]
-        edges = (m.position + 0.5 * m.length - m.resolution * k).astype(np.float32)
-        near = np.concatenate(
-            [
-                edges,
-                np.nextafter(edges, np.float32(np.inf)),
-                np.nextafter(edges, np.float32(-np.inf)),
-            ]
-        )
-        pts = np.concatenate([pts, near, near[:, ::-1]])
-        flat, inside = mapper._cell_indices(pts[:, 0].copy(), pts[:, 1].copy())
-        idx, ok = m.get_indices(pts.astype(np.float64))
-        assert np.array_equal(inside, ok)
-        assert np.array_equal(flat[inside], idx[ok, 0] * int(m.size[1]) + idx[ok, 1])
-
-
 def test_planar_floor_initialisation():
     cfg = _cfg(
         initialize_elevation_map=True,
@@ -302,22 +278,6 @@ def test_fusion_does_not_depend_on_the_buffer_start():
         assert np.array_equal(
             moved.get_unwrapped(layer), plain.get_unwrapped(layer), equal_nan=True
         ), layer
-
-
-@pytest.mark.filterwarnings("error::RuntimeWarning")
-def test_cell_indices_of_far_points_are_outside_without_warnings():
-    """Points millions of map lengths away (up to float32's |p|² limit) are simply outside."""
-    mapper = ElevationMapper(_cfg(length_in_x=1.3, length_in_y=0.9, resolution=0.05))
-    mapper.raw_map.move((0.37, -0.52))
-    rng = np.random.default_rng(7)
-    far = rng.normal(0, 1, (2000, 2)) * 10.0 ** rng.integers(3, 19, (2000, 1))
-    pts = np.concatenate([far, [[0.37, -0.52]]]).astype(np.float32)
-    for reuse in (False, True):
-        flat, inside = mapper._cell_indices(pts[:, 0].copy(), pts[:, 1].copy(), reuse=reuse)
-        idx, ok = mapper.raw_map.get_indices(pts.astype(np.float64))
-        assert np.array_equal(inside, ok)
-        assert inside[-1] and not inside[:-1].any()
-        assert flat[-1] == idx[-1, 0] * int(mapper.raw_map.size[1]) + idx[-1, 1]
 
 
 def test_voxel_grid_averages_the_colours_of_the_points_it_merges():

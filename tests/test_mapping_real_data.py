@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 from test_mapping_measurement import sequential_reference
+from test_mapping_point_kernels import reference_transform
 
 from gridmap.mapping import ElevationMapper, MappingConfig, sensor_preset
-from gridmap.mapping.mapper import RAW_LAYERS, _transform_points
+from gridmap.mapping.mapper import RAW_LAYERS
 from gridmap.mapping.measurement_update import UpdateParams, clean
 from gridmap.mapping.sensor_models import point_variances
 
@@ -53,10 +54,11 @@ def test_kinect_stairs_vectorized_vs_sequential(shared_data, capsys):
     # the same points, one after the other, in the cloud's order and in a shuffled order
     flat = cloud.xyz[np.isfinite(cloud.xyz).all(axis=1)]
     flat = flat[(flat[:, 2] >= 0.35) & (flat[:, 2] <= 6.0)]
-    world = _transform_points(flat, mount)
+    world = reference_transform(flat, mount)
     var = point_variances(cfg.sensor_processor, flat, mount[:3, :3], None, None)
-    cells, inside = mapper._cell_indices(world[0], world[1])
-    cells, z, var = cells[inside], world[2][inside].astype(np.float64), var[inside]
+    ij, inside = mapper.raw_map.get_indices(world[:, :2].astype(np.float64))
+    cells = ij[inside, 0] * int(mapper.raw_map.size[1]) + ij[inside, 1]
+    z, var = world[inside, 2].astype(np.float64), var[inside]
     params = UpdateParams(min_variance=cfg.min_variance)
     results = []
     for seed in (None, 1):

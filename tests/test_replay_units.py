@@ -166,13 +166,12 @@ def test_decimated_cloud_takes_every_nth_row_and_column():
 
     rng = np.random.default_rng(1)
     organized = rng.normal(size=(6, 8, 3)).astype(np.float32)
-    organized[2, 2] = np.nan  # a no-return pixel among the kept ones stays out
+    organized[2, 2] = np.nan  # a no-return pixel is kept: the mapper drops invalid points
     store = get_typestore(1)
     msg = array_to_pointcloud2(store, organized, frame_id="cam", stamp=5 * S)
     cloud = decimated_cloud(msg, 2)
     expected = organized[::2, ::2].reshape(-1, 3)
-    expected = expected[np.isfinite(expected).all(axis=1)]
-    assert len(expected) == 11
+    assert len(expected) == 12 and np.isnan(expected[5]).all()
     np.testing.assert_array_equal(cloud.xyz, expected)
     assert (cloud.height, cloud.width, cloud.frame_id, cloud.stamp) == (3, 4, "cam", 5 * S)
     flat = array_to_pointcloud2(store, organized.reshape(-1, 3))

@@ -57,7 +57,8 @@ class PointCloud:
         frame_id: frame of the coordinates.
         stamp: time of the cloud [ns].
         index: (N,) flat index of each kept point in the original cloud (row-major over
-            height × width), so organized clouds can be mapped back to their pixels.
+            height × width), so organized clouds can be mapped back to their pixels; None when
+            decoded with ``copy=False`` and no point was removed (point k is pixel k).
         height, width: the original cloud's shape (height 1 for unorganized clouds).
     """
 
@@ -168,7 +169,8 @@ def pointcloud2_to_array(
             "no return" instead of NaN; a real return at the sensor origin cannot occur.
         fields: the extra fields to return (default: every field but x, y, z and colour).
         copy: False lets ``xyz`` be a read-only view into the message's data when no point is
-            removed and x, y, z lie side by side in ``dtype`` (saves a copy of the cloud).
+            removed and x, y, z lie side by side in ``dtype`` (saves a copy of the cloud), and
+            leaves ``index`` None then.
 
     Raises:
         MessageConversionError: x, y or z is missing, or the data is shorter than the layout.
@@ -234,7 +236,7 @@ def structured_to_pointcloud(
             source_xyz[:, column] = view[name]
     keep = _valid_points(source_xyz, remove_nans, remove_zeros)
     if keep is None:
-        index = np.arange(count)
+        index = np.arange(count) if copy else None
         xyz = source_xyz if source_xyz.flags.owndata or not copy else source_xyz.copy()
     else:
         index = np.flatnonzero(keep)

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import heapq
 import logging
+import mmap
+import os
 import re
 import struct
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -268,6 +270,8 @@ def _storage_messages(
         ),
         key=lambda chunk: (chunk.message_start_time, chunk.chunk_start_offset),
     )
+    # Large chunks are memory-mapped, not read into fresh bytes (a 640×480 cloud is 3.7 MB:
+    # the copy was a tenth of a replay's time).
     # (log time, chunk offset, position in the chunk, connection, data): the order of rosbags'
     # merge (time, then file position of the chunk, then record order within the chunk).
     heap: list[tuple[int, int, int, Any, Any]] = []
@@ -290,6 +294,36 @@ def _storage_messages(
             yield connection, timestamp, data
 
 
+# chunks from this size on are memory-mapped rather than read (below, a read is as cheap)
+_MAP_MIN_BYTES = 1 << 20
+
+
+def _read_at(bio: Any, offset: int, size: int) -> Any:
+    """``size`` bytes at ``offset`` of an open file: for a large record a read-only memory map
+    of just that range (no copy; unmapped when the last view of it goes), else a read."""
+    from rosbags.rosbag2 import storage_mcap as mcap
+
+    try:
+        fileno = bio.fileno() if size >= _MAP_MIN_BYTES else None
+    except (AttributeError, OSError):  # not a real file
+        fileno = None
+    if fileno is not None:
+        available = max(0, os.fstat(fileno).st_size - offset)
+        if available < size:
+            raise mcap.ReaderError(
+                f"Truncated record at offset {offset}: expected {size} bytes, got {available}."
+            )
+        start = offset - offset % mmap.ALLOCATIONGRANULARITY
+        try:
+            mapped = mmap.mmap(fileno, offset + size - start, offset=start, access=mmap.ACCESS_READ)
+        except (OSError, ValueError):  # not mappable (a pipe, some file systems): read it
+            pass
+        else:
+            return memoryview(mapped)[offset - start :]
+    bio.seek(offset)
+    return mcap.read_exact(bio, size)
+
+
 def _mcap_chunk_messages(
     chunk: Any, channel_map: dict[int, Any], start: int, stop: int, bio: Any
 ) -> list[tuple[int, int, int, Any, Any]]:
@@ -298,10 +332,10 @@ def _mcap_chunk_messages(
     copying the records)."""
     from rosbags.rosbag2 import storage_mcap as mcap
 
-    bio.seek(chunk.chunk_start_offset + 9 + 24)
-    (crc,) = mcap.deserialize_uint32(mcap.read_exact(bio, 4))
-    bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
-    compressed = mcap.read_exact(bio, chunk.compressed_size)
+    (crc,) = mcap.deserialize_uint32(_read_at(bio, chunk.chunk_start_offset + 9 + 24, 4))
+    compressed = _read_at(
+        bio, chunk.chunk_start_offset + 9 + 40 + len(chunk.compression), chunk.compressed_size
+    )
     raw = memoryview(mcap.decompress(compressed, chunk.compression, chunk.uncompressed_size, crc))
     end = chunk.uncompressed_size
     messages: list[tuple[int, int, int, Any, Any]] = []

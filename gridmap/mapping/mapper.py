@@ -1,8 +1,9 @@
 """ElevationMapper: the robot-centric elevation mapping pipeline on a GridMap.
 
 Per point cloud (``add_point_cloud``), in the order of ``ElevationMapping::pointCloudCallback``:
-time check (``time_tolerance``), map move to the track point, motion update, point filters,
-transform, point variances, measurement update, clean-up, and — at ``visibility_cleanup_rate``
+time check (``time_tolerance``), map move to the track point, motion update, the per-point
+front end (point filters, transform, point variances, cell indices: one compiled pass in
+``point_kernels``), measurement update, clean-up, and — at ``visibility_cleanup_rate``
 in log time — the visibility clean-up. Every call returns an :class:`UpdateStats`; counters of
 rejected input accumulate in :attr:`ElevationMapper.summary`.
 """
@@ -22,9 +23,15 @@ from gridmap.errors import MappingError
 from gridmap.grid_map import GridMap
 from gridmap.mapping import fusion, point_filter, visibility
 from gridmap.mapping.config import MappingConfig, SensorProcessorConfig
-from gridmap.mapping.measurement_update import UpdateParams, clean, measurement_update
+from gridmap.mapping.measurement_update import (
+    UpdateParams,
+    UpdateScratch,
+    clean,
+    measurement_update,
+)
 from gridmap.mapping.motion_update import RobotMotionMapUpdater, nearest_psd
-from gridmap.mapping.sensor_models import check_sensor_config, point_variances
+from gridmap.mapping.point_kernels import FrontEndResult, process_points
+from gridmap.mapping.sensor_models import check_sensor_config
 
 logger = logging.getLogger(__name__)
 
@@ -41,9 +48,17 @@ RAW_LAYERS = (
     "sensor_y_at_lowest_scan",
     "sensor_z_at_lowest_scan",
 )
+_MOTION_LAYERS = (
+    "elevation",
+    "variance",
+    "horizontal_variance_x",
+    "horizontal_variance_y",
+    "horizontal_variance_xy",
+)
 FUSED_LAYERS = ("elevation", "upper_bound", "lower_bound", "color")
 # layers held at once while mapping: raw + fused (+ variance) + fusion/visibility temporaries
-_MEMORY_LAYERS = len(RAW_LAYERS) + len(FUSED_LAYERS) + 1 + 8
+# + the measurement update's per-cell scratch (48 bytes a cell: 12 float32 layers' worth)
+_MEMORY_LAYERS = len(RAW_LAYERS) + len(FUSED_LAYERS) + 1 + 8 + 12
 
 
 @dataclass
@@ -129,6 +144,7 @@ class ElevationMapper:
         # per-cloud work buffers kept between clouds: fresh multi-MB temporaries every cloud
         # cost page faults (the allocator returns freed memory to the OS between clouds)
         self._work: dict[str, np.ndarray] = {}
+        self._update_scratch = UpdateScratch(int(np.prod(self._raw.size)))
         self.initial_stamp: int | None = None
         self.last_update_stamp: int | None = None
         self.last_visibility_stamp: int | None = None
@@ -158,86 +174,6 @@ class ElevationMapper:
         if buf is None or buf.dtype != np.dtype(dtype) or buf.size < size:
             buf = self._work[name] = np.empty(max(size, 1), dtype=dtype)
         return buf[:size].reshape(shape)
-
-    def _cell_indices(
-        self, x: np.ndarray, y: np.ndarray, reuse: bool = False
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Flat buffer cell index and inside mask of map-frame x, y (float32 arrays).
-
-        ``reuse``: the index array is a work buffer of the mapper (valid until the next call).
-
-        Gives exactly the core's result (``GridMap.get_indices``): the index is computed in
-        float32 (whole cell numbers stay exact in float32 up to 2^24 cells) and recomputed with
-        the core's float64 arithmetic for the few points that lie within float32 rounding of a
-        cell edge. Points outside the map get an arbitrary index (and ``inside`` False).
-        """
-        m = self._raw
-        r = m.resolution
-        n0, n1 = (int(v) for v in m.size)
-        s0, s1 = (int(v) for v in m.start_index)
-        axes = (
-            (x, float(m.length[0]), float(m.position[0]), n0, s0),
-            (y, float(m.length[1]), float(m.position[1]), n1, s1),
-        )
-        floors, unsure, inside = [], None, None
-        buffer = self._buffer if reuse else (lambda _name, shape, dtype: np.empty(shape, dtype))
-        f = buffer("cell_fraction", (len(x),), np.float32)
-        for axis, (coord, length, centre, n, s) in enumerate(axes):
-            top = centre + 0.5 * length
-            # float32 error of f = (top − p)/r in cells, for points within a cell of the map
-            tol = (abs(top) / r + n + 2) * 2.5e-7 + 1e-4
-            if tol >= 0.05 or n0 * n1 >= 2**24:
-                return self._cell_indices_exact(x, y)
-            # f = (top − p)/r − ½ in float32; rint(f) is the cell (the floor of f + ½) except
-            # within float32 rounding of a half-integer — there |f − rint(f)| is near ½
-            np.multiply(coord, np.float32(-1.0 / r), out=f)
-            f += np.float32(top / r - 0.5)
-            fl = np.rint(f, out=buffer(f"cell_floor{axis}", (len(x),), np.float32))
-            f -= fl
-            np.abs(f, out=f)
-            edge = f > np.float32(0.5 - tol)  # near a cell edge
-            unsure = edge if unsure is None else unsure | edge
-            ok = fl >= np.float32(0.0)
-            ok &= fl < np.float32(n)
-            inside = ok if inside is None else inside & ok
-            if s:  # circular buffer: (i + s) mod n for the inside cells
-                fl += np.float32(s)
-                fl -= np.float32(n) * (fl >= np.float32(n))
-            floors.append(fl)
-        flat_f = floors[0]
-        flat_f *= np.float32(n1)
-        flat_f += floors[1]
-        # outside points: any index, but finite and castable (far points, NaN → bounds)
-        np.fmax(flat_f, np.float32(-1.0), out=flat_f)
-        np.fmin(flat_f, np.float32(n0 * n1), out=flat_f)
-        flat = buffer("cells", (len(x),), np.int64)
-        flat[...] = flat_f
-        which = np.flatnonzero(unsure)
-        if len(which):
-            flat[which], inside[which] = self._cell_indices_exact(x[which], y[which])
-        return flat, inside
-
-    def _cell_indices_exact(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``_cell_indices`` with the core's float64 arithmetic for every point."""
-        m = self._raw
-        r = m.resolution
-        n0, n1 = (int(v) for v in m.size)
-        s0, s1 = (int(v) for v in m.start_index)
-        out, inside = [], None
-        for coord, length, centre, n, s in (
-            (x, m.length[0], m.position[0], n0, s0),
-            (y, m.length[1], m.position[1], n1, s1),
-        ):
-            idx, ok = _exact_index(coord, length, centre, r, n)
-            inside = ok if inside is None else inside & ok
-            if s:
-                idx += s
-                idx[idx >= n] -= n
-            out.append(idx)
-        flat = out[0]
-        flat *= n1
-        flat += out[1]
-        return flat, inside
 
     def _flat_layers(self) -> dict[str, np.ndarray]:
         """The raw layers as 1-D views (the measurement update's and clean()'s input)."""
@@ -344,29 +280,13 @@ class ElevationMapper:
     ) -> None:
         if self.last_update_stamp is not None and stamp < self.last_update_stamp:
             return  # within time_tolerance: elevation_mapping ignores the motion update
-        elevation = self._raw.get("elevation")
-        valid = np.isfinite(elevation) & np.isfinite(self._raw.get("variance"))
-        x, y = self._raw.cell_positions()
-        # increments for the valid cells only (the others are left alone)
-        inc = self._motion.update(
-            base_to_map,
-            covariance,
-            stamp,
-            cell_x=x[valid],
-            cell_y=y[valid],
-            elevation=elevation[valid],
-        )
-        if inc is None:
+        increment = self._motion.step(base_to_map, covariance, stamp)
+        if increment is None:
             return
-        var_inc, hvx, hvy, hvxy = inc
-        for name, delta in (
-            ("variance", var_inc),
-            ("horizontal_variance_x", hvx),
-            ("horizontal_variance_y", hvy),
-            ("horizontal_variance_xy", hvxy),
-        ):
-            layer = self._raw.get(name)
-            layer[valid] += delta.astype(np.float32)
+        # valid cells only (finite elevation and variance); the others are left alone
+        increment.apply(
+            {name: self._raw.get(name) for name in _MOTION_LAYERS}, *self._raw.cell_axes()
+        )
         stats.cells_over_max_variance += self._clean(self._flat_layers())
         stats.motion_updated = True
 
@@ -417,7 +337,6 @@ class ElevationMapper:
 
         pts, image_shape = _point_rows(points)
         organized = image_shape is not None
-        height, width = image_shape or (0, 0)
         stats.points_in = len(pts)
         sensor_to_base = _as_transform(sensor_to_base, "sensor_to_base")
         base_to_map = _as_transform(base_to_map, "base_to_map")
@@ -441,84 +360,36 @@ class ElevationMapper:
             self._raw.clear_all()
         timings["motion"] = time.perf_counter() - t0
 
-        # filtering in the sensor frame
-        t0 = time.perf_counter()
-        pts, col, rows, cols = self._filter_sensor_frame(pts, packed, width, sensor_cfg, stats)
-        timings["filtering"] = time.perf_counter() - t0
-
-        # transform to the map frame
+        # the per-point front end in one pass: filters, transform, variances, cell indices
         t0 = time.perf_counter()
         sensor_to_map = base_to_map @ sensor_to_base
-        pts_map = _transform_points(  # (3, N): x, y, z rows
-            pts, sensor_to_map, self._buffer("points_map", (3, len(pts)), np.float32)
+        front = self._process_points(
+            pts, packed, image_shape, sensor_cfg, sensor_to_map, base_to_map, cov, stats
         )
-        timings["transform"] = time.perf_counter() - t0
-
-        t0 = time.perf_counter()
-        limits = point_filter.height_limit_mask(
-            pts_map[2],
-            float(base_to_map[2, 3]),
-            sensor_cfg.ignore_points_below,
-            sensor_cfg.ignore_points_above,
-        )
-        if not limits.all():
-            pts, col, rows, cols = _select(limits, pts, col, rows, cols)
-            pts_map = pts_map[:, limits]
-        stats.points_after_height = len(pts)
-        timings["filtering"] += time.perf_counter() - t0
-
-        # point variances (sensor noise + robot rotation uncertainty)
-        t0 = time.perf_counter()
-        rot_cov = None if cov is None else cov[3:, 3:]
-        levers = None
-        if rot_cov is not None and np.any(rot_cov[:2, :2]):
-            # the x and y rows of the levers (J_q has no z part), float64
-            levers = tuple(
-                np.subtract(pts_map[k], base_to_map[k, 3], dtype=np.float64) for k in range(2)
-            )
-        variances = point_variances(
-            sensor_cfg,
-            pts,
-            sensor_to_map[:3, :3],
-            levers,
-            rot_cov,
-            pixel_rows=rows,
-            pixel_cols=cols,
-            image_height=height,
-        )
-        del levers, pts  # free them before the update (less memory to fault in per cloud)
-        good = np.isfinite(variances) & (variances >= 0)
-        timings["variance"] = time.perf_counter() - t0
-        if not good.all():
-            stats.warnings.append(f"{int((~good).sum())} points with invalid variance dropped")
-            variances, col = _select(good, variances, col)
-            pts_map = pts_map[:, good]
-        variances = variances.astype(np.float32, copy=False)  # the update's precision
-        stats.points_valid_variance = int(pts_map.shape[1])
+        timings["points"] = time.perf_counter() - t0
+        dropped = stats.points_after_height - stats.points_valid_variance
+        if dropped:
+            stats.warnings.append(f"{dropped} points with invalid variance dropped")
 
         # measurement update
         t0 = time.perf_counter()
-        cells, inside = self._cell_indices(pts_map[0], pts_map[1], reuse=True)
-        stats.points_in_map = int(np.count_nonzero(inside))
         if stats.points_in_map == 0:
             stats.skipped = "no valid points inside the map"
             self.summary["empty_cloud"] += 1
             timings["update"] = time.perf_counter() - t0
             self._finish(stamp, stats)
             return stats
-        heights = pts_map[2]
-        if stats.points_in_map < len(cells):
-            cells[~inside] = self._raw.get("elevation").size  # the "outside" bin
         layers = self._flat_layers()
         counts = measurement_update(
             layers,
-            cells,
-            heights,
-            variances,
-            col,
+            front.cells,
+            front.z,
+            front.variances,
+            front.colors,
             sensor_position=sensor_to_map[:3, 3],
             time_now=self._seconds(stamp),
             params=self._params,
+            scratch=self._update_scratch,
         )
         timings["update"] = time.perf_counter() - t0
         stats.points_used = counts.points_used
@@ -532,32 +403,72 @@ class ElevationMapper:
         self._finish(stamp, stats)
         return stats
 
-    def _filter_sensor_frame(
+    def _process_points(  # noqa: PLR0917
         self,
+        pts: np.ndarray,
+        packed: np.ndarray | None,
+        image_shape: tuple[int, int] | None,
+        sensor_cfg: SensorProcessorConfig,
+        sensor_to_map: np.ndarray,
+        base_to_map: np.ndarray,
+        cov: np.ndarray | None,
+        stats: UpdateStats,
+    ) -> FrontEndResult:
+        """Sensor-frame points → the kept points' cells, heights, variances (counted in stats).
+
+        One compiled pass (``point_kernels``); with the voxel grid on, the invalid points are
+        removed and the voxel grid applied in numpy first.
+        """
+        pts = pts.astype(np.float32, copy=False)
+        pixels: dict[str, np.ndarray | None] = {}
+        if sensor_cfg.apply_voxelgrid_filter:
+            width = image_shape[1] if image_shape else 0
+            pts, packed, rows, cols = self._voxel_filter(pts, packed, width, sensor_cfg, stats)
+            pixels = {"pixel_rows": rows, "pixel_cols": cols}
+        n = len(pts)
+        front = process_points(
+            pts,
+            packed,
+            sensor_cfg,
+            self._raw,
+            sensor_to_map=sensor_to_map,
+            base_to_map=base_to_map,
+            rotation_covariance=None if cov is None else cov[3:, 3:],
+            image_shape=image_shape,
+            check_valid=not sensor_cfg.apply_voxelgrid_filter,
+            buffers=(
+                self._buffer("cells", (n,), np.int32),
+                self._buffer("heights", (n,), np.float32),
+                self._buffer("variances", (n,), np.float32),
+                self._buffer("colors", (n if packed is not None else 0,), np.uint32),
+            ),
+            **pixels,
+        )
+        if not sensor_cfg.apply_voxelgrid_filter:
+            stats.points_finite = stats.points_after_voxel = front.points_finite
+        stats.points_after_depth = front.points_after_depth
+        stats.points_after_height = front.points_after_height
+        stats.points_valid_variance = front.points_valid_variance
+        stats.points_in_map = front.points_in_map
+        return front
+
+    @staticmethod
+    def _voxel_filter(
         pts: np.ndarray,
         packed: np.ndarray | None,
         width: int,
         sensor_cfg: SensorProcessorConfig,
         stats: UpdateStats,
     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray | None]:
-        """Invalid points, voxel grid and depth cut-offs in the sensor frame (counted in stats).
-
-        Returns the kept float32 points, their packed colours and, for the stereo model, their
-        pixel rows and columns (``width``: the organized cloud's width).
-        """
-        pts = pts.astype(np.float32, copy=False)
-        mask = point_filter.valid_point_mask(pts)
-        stats.points_finite = int(np.count_nonzero(mask))
-        keep_idx = None if stats.points_finite == len(pts) else np.flatnonzero(mask)
+        """Valid points, then the voxel grid (numpy); their colours and stereo pixel rows/cols."""
+        keep = np.flatnonzero(point_filter.valid_point_mask(pts))
+        stats.points_finite = len(keep)
+        pts = pts[keep]
+        col = None if packed is None else packed[keep]
         rows = cols = None
-        col = packed
-        if keep_idx is not None:
-            pts = pts[keep_idx]
-            col = None if packed is None else packed[keep_idx]
         if sensor_cfg.type == "stereo":
-            flat_idx = np.arange(len(mask)) if keep_idx is None else keep_idx
-            rows, cols = np.divmod(flat_idx, width)
-        if sensor_cfg.apply_voxelgrid_filter and len(pts):
+            rows, cols = np.divmod(keep, width)
+        if len(pts):
             rgb = None if col is None else unpack_rgb(col.view(np.uint32)).astype(np.float64)
             pix = None if rows is None else np.stack([rows, cols], axis=1)
             pts, (rgb, pix) = point_filter.voxel_grid(
@@ -567,13 +478,6 @@ class ElevationMapper:
             if pix is not None:
                 rows, cols = pix[:, 0], pix[:, 1]
         stats.points_after_voxel = len(pts)
-        if sensor_cfg.type in ("structured_light", "stereo"):
-            depth = point_filter.depth_cutoff_mask(
-                pts, sensor_cfg.cutoff_min_depth, sensor_cfg.cutoff_max_depth
-            )
-            if not depth.all():
-                pts, col, rows, cols = _select(depth, pts, col, rows, cols)
-        stats.points_after_depth = len(pts)
         return pts, col, rows, cols
 
     def _finish(self, stamp: int, stats: UpdateStats) -> None:
@@ -697,49 +601,6 @@ class ElevationMapper:
 # helpers
 
 
-def _exact_index(
-    coord: np.ndarray, length: float, centre: float, r: float, n: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Index along one axis and inside mask with the core's float64 order of operations."""
-    p = coord.astype(np.float64)
-    t = p - centre
-    t -= 0.5 * length
-    ok = (t <= 0.0) & (t > -length)
-    np.subtract(p, 0.5 * length, out=t)
-    t -= centre
-    t /= -r
-    # far outside points (|t| beyond int64) would not cast; inside ones lie in 0 … n
-    np.clip(t, -1.0, float(n), out=t)
-    idx = t.astype(np.int64)
-    np.minimum(idx, n - 1, out=idx)  # inside points truncate to 0 … n (as the core)
-    return idx, ok
-
-
-def _transform_points(
-    points: np.ndarray, transform: np.ndarray, out: np.ndarray | None = None
-) -> np.ndarray:
-    """R·p + t for (N, 3) float32 points, returned as (3, N) rows x, y, z (in ``out`` if given).
-
-    Avoids BLAS for the 3×3 product: multi-threaded BLAS on a (N, 3) × (3, 3) product is slower
-    than plain ufuncs when the cores are busy; contiguous rows keep the later steps fast.
-    """
-    if out is None:
-        out = np.empty((3, len(points)), dtype=np.float32)
-    x, y, z = (np.ascontiguousarray(points[:, k]) for k in range(3))
-    tmp = np.empty(len(points), dtype=np.float32)
-    for k in range(3):
-        col = out[k]
-        r = transform[k]
-        np.multiply(x, np.float32(r[0]), out=tmp)
-        tmp += np.float32(r[3])
-        col[...] = tmp
-        np.multiply(y, np.float32(r[1]), out=tmp)
-        col += tmp
-        np.multiply(z, np.float32(r[2]), out=tmp)
-        col += tmp
-    return out
-
-
 def _point_rows(points: Any) -> tuple[np.ndarray, tuple[int, int] | None]:
     """(N, 3) rows of an (N, ≥3) or organized (H, W, ≥3) cloud, and (H, W) (None if flat)."""
     pts = np.asarray(points)
@@ -751,11 +612,6 @@ def _point_rows(points: Any) -> tuple[np.ndarray, tuple[int, int] | None]:
     if pts.ndim != 2 or pts.shape[1] < 3:
         raise ValueError(f"points must be (N, 3) or (H, W, 3), got shape {pts.shape}")
     return pts[:, :3], None
-
-
-def _select(mask: np.ndarray, *arrays: np.ndarray | None) -> list[np.ndarray | None]:
-    """``a[mask]`` of each array (None stays None)."""
-    return [None if a is None else a[mask] for a in arrays]
 
 
 def _packed_colors(colors: Any, n: int) -> np.ndarray | None:

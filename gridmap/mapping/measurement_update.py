@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from gridmap.errors import MappingError
+
 
 @dataclass
 class UpdateParams:
@@ -64,6 +66,8 @@ class UpdateScratch:
     """
 
     def __init__(self, n_cells: int) -> None:
+        if n_cells >= 2**31 - 1:
+            raise MappingError(f"a map of {n_cells} cells is too large (cell indices are int32)")
         size = n_cells + 1
         self.n_cells = n_cells
         self.zmax = np.full(size, -np.inf, dtype=np.float32)
@@ -71,10 +75,10 @@ class UpdateScratch:
         self.zsum = np.zeros(size, dtype=np.float64)
         self.lowest = np.full(size, np.inf, dtype=np.float32)
         self.bits = np.zeros(size, dtype=np.uint32)
-        self.n_exact = np.zeros(size, dtype=np.int64)
+        self.n_exact = np.zeros(size, dtype=np.int32)
         self.z_exact = np.zeros(size, dtype=np.float64)
-        self.n_keep = np.zeros(size, dtype=np.int64)
-        self.n_out = np.full(size, -1, dtype=np.int64)
+        self.n_keep = np.zeros(size, dtype=np.int32)
+        self.n_out = np.full(size, -1, dtype=np.int32)
         self._points = np.empty((4, 0), dtype=np.float32)
         self._touched = np.empty(0, dtype=np.int64)
 
@@ -120,7 +124,11 @@ def measurement_update(
         scratch = UpdateScratch(n_cells)
     zf = np.ascontiguousarray(z, dtype=np.float32)
     vf = np.ascontiguousarray(variances, dtype=np.float32)
-    cell_idx = np.ascontiguousarray(cells, dtype=np.int64)
+    cell_idx = np.asarray(cells)
+    if cell_idx.dtype != np.int32 or not cell_idx.flags.c_contiguous:  # the mapper's: int32
+        # an index beyond int32 (far outside any map) would wrap: mark it outside first
+        big = np.abs(cell_idx) > n_cells
+        cell_idx = np.where(big, n_cells, cell_idx).astype(np.int32)
     if colors is None:
         packed = np.zeros(0, dtype=np.uint32)
     else:
@@ -254,7 +262,7 @@ def _update_kernel(  # noqa: PLR0917 - one compiled pass, flat args
         ignored = (c < 0) | (c >= n_cells) | np.isnan(zk) | np.isnan(vk)  # no branch: vectorizes
         band[k] = np.float32(-1.0) if ignored else bk
         ik = np.float32(1.0) / vk if vk > 0 else np.float32(0.0)
-        inv[k] = ik
+        inv[k] = ik if vk > 0 else np.float32(-1.0)  # −1: an exact point (σ² ≤ 0)
         weighted[k] = ik * zk
         top[k] = np.sqrt(max(vk, np.float32(0.0))) * np.float32(3.0) + zk
     # pass 1: the highest point of each cell (and the list of touched cells)
@@ -293,7 +301,7 @@ def _update_kernel(  # noqa: PLR0917 - one compiled pass, flat args
         drop = cur_zmax - z[k]
         if drop <= band[k]:
             cur_keep += 1
-            if v[k] > 0:
+            if inv[k] >= 0:
                 cur_info += inv[k]
                 cur_zsum += weighted[k]
             else:
