@@ -10,6 +10,7 @@ rejected input accumulate in :attr:`ElevationMapper.summary`.
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections import Counter
@@ -29,7 +30,7 @@ from gridmap.mapping.measurement_update import (
     clean,
     measurement_update,
 )
-from gridmap.mapping.motion_update import RobotMotionMapUpdater, nearest_psd
+from gridmap.mapping.motion_update import MotionIncrement, RobotMotionMapUpdater, nearest_psd
 from gridmap.mapping.point_kernels import FrontEndResult, process_points
 from gridmap.mapping.sensor_models import check_sensor_config
 
@@ -145,6 +146,7 @@ class ElevationMapper:
         # cost page faults (the allocator returns freed memory to the OS between clouds)
         self._work: dict[str, np.ndarray] = {}
         self._update_scratch = UpdateScratch(int(np.prod(self._raw.size)))
+        _compile_kernels()
         self.initial_stamp: int | None = None
         self.last_update_stamp: int | None = None
         self.last_visibility_stamp: int | None = None
@@ -599,6 +601,29 @@ class ElevationMapper:
 
 # ------------------------------------------------------------------------------------------
 # helpers
+
+
+@functools.cache
+def _compile_kernels() -> None:
+    """Compile the update and motion kernels (or load them from numba's disk cache) on a
+    one-cell map, so that the first cloud's stage times are its work, not the compilation
+    (a few seconds, once per installation)."""
+    layers = {name: np.full(1, np.nan, dtype=np.float32) for name in RAW_LAYERS}
+    one = np.ones(1, dtype=np.float32)
+    measurement_update(
+        layers,
+        np.zeros(1, dtype=np.int32),
+        one,
+        one,
+        None,
+        sensor_position=np.zeros(3),
+        time_now=0.0,
+        params=UpdateParams(),
+    )
+    grid = {name: np.ones((1, 1), dtype=np.float32) for name in _MOTION_LAYERS}
+    MotionIncrement(np.zeros(3), 0.0, np.zeros(3), np.array([0.0, 0.0, 1.0])).apply(
+        grid, np.zeros(1), np.zeros(1)
+    )
 
 
 def _point_rows(points: Any) -> tuple[np.ndarray, tuple[int, int] | None]:
