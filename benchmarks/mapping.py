@@ -223,11 +223,13 @@ def main() -> None:
         f"  {'add_point_cloud (all stages)':34s} {wall_total:8.2f} {cpu_total:8.2f} "
         f"{n / cpu_total / 1e3:10.1f} {ref_ms:11.2f} {ref_ms / cpu_total:7.2f}x"
     )
-    meas_wall = wall["update"] + wall["clean"]
-    meas_cpu = cpu["update"] + cpu["clean"]
+    # the measurement update as a whole: everything from the points to the cleaned map (the
+    # motion update before it is not part of it; the reference does not do it either)
+    meas_wall = wall["points"] + wall["update"] + wall["clean"]
+    meas_cpu = cpu["points"] + cpu["update"] + cpu["clean"]
     print(
-        f"  {'measurement update (update+clean)':34s} {meas_wall:8.2f} {meas_cpu:8.2f}"
-        "   (target <= 8 ms)"
+        f"  {'measurement update (points..clean)':34s} {meas_wall:8.2f} {meas_cpu:8.2f} "
+        f"{n / meas_cpu / 1e3:10.1f} {ref_ms:11.2f} {ref_ms / meas_cpu:7.2f}x   (target <= 8 ms)"
     )
     # cross-check: same rule, same numbers (one more frame into both)
     stamp[0] += 50_000_000
