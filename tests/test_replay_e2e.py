@@ -7,6 +7,7 @@ with rerun's own reader; PNGs with Pillow.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +129,9 @@ def test_summary_reports_frames_points_and_outputs(replayed):
     assert "frames: 41 used, 0 skipped of 41 clouds" in out
     assert "time per stage:" in out
     assert str(replayed["rrd"]) in out
+    # "replayed 10.0 s of log in W s (R× real time, F frames/s; S s of it setup)", S < W
+    match = re.search(r"in ([\d.]+) s \(.*; ([\d.]+) s of it setup\)", out)
+    assert match and float(match.group(2)) <= float(match.group(1))
 
 
 def test_output_bag_format_follows_the_options(replayed):
