@@ -897,7 +897,7 @@ class Replay:
             # frame); the cloud still holds the invalid returns: NaN (log_point_cloud drops
             # them) and (0, 0, 0), dropped here.
             xyz = xyz[np.linspace(0, len(xyz) - 1, max_points).astype(np.int64)]
-        xyz = xyz[np.any(xyz != 0, axis=1)]
+        xyz = xyz[(xyz[:, 0] != 0) | (xyz[:, 1] != 0) | (xyz[:, 2] != 0)]
         log_point_cloud(rec, f"{sensor_path}/cloud", xyz, max_points=max_points)
         # Per frame: point counts and the time of each stage of this frame (ms).
         log_scalars(rec, scalars, prefix="stats")
