@@ -29,6 +29,7 @@ from gridmap.grid_map import GridMap  # noqa: E402
 from gridmap.mapping import ElevationMapper, MappingConfig, sensor_preset  # noqa: E402
 from gridmap.mapping import mapper as mapper_module  # noqa: E402
 from gridmap.mapping.fusion import UNCERTAINTY_FACTOR  # noqa: E402
+from gridmap.mapping.visibility import SCAN_LAYERS, max_height_layer  # noqa: E402
 
 WIDTH, HEIGHT, FOCAL = 640, 480, 525.0
 
@@ -149,6 +150,100 @@ def reference_fuse(m: GridMap) -> np.ndarray:
     return out
 
 
+def reference_visibility(mapper: ElevationMapper, stamp_s: float) -> tuple[int, np.ndarray]:
+    """The visibility clean-up vectorized over all traced cells in numpy (the implementation
+    the compiled kernels replaced): unwrapped copies, ``np.minimum.at``, removal mask, write
+    back. Returns the number of removed cells and the max-height layer (unwrapped)."""
+    m = mapper.raw_map
+    un = {name: m.get_unwrapped(name) for name in m.layers if name != "color"}
+    r = m.resolution
+    ox, oy = (float(v) for v in m.position + 0.5 * m.length - 0.5 * r)
+    n0, n1 = (int(v) for v in m.size)
+    valid = np.isfinite(un["elevation"]) & np.isfinite(un["variance"])
+    low32, sx32, sy32, sz32 = (un[name] for name in SCAN_LAYERS)
+    ti, tj = np.nonzero(valid & np.isfinite(low32) & np.isfinite(sx32) & np.isfinite(sy32))
+    sx, sy, sz, low = (a[ti, tj].astype(np.float64) for a in (sx32, sy32, sz32, low32))
+    si_f, sj_f = (ox + 0.5 * r - sx) / r, (oy + 0.5 * r - sy) / r
+    inside = (si_f >= 0) & (si_f < n0) & (sj_f >= 0) & (sj_f < n1)
+    dist = np.hypot((ox - r * ti) - sx, (oy - r * tj) - sy)
+    keep = inside & (dist > 0)
+    ti, tj, sx, sy, sz, low, dist = (a[keep] for a in (ti, tj, sx, sy, sz, low, dist))
+    si, sj = si_f[keep].astype(np.int64), sj_f[keep].astype(np.int64)
+    di, dj = ti - si, tj - sj
+    steps = np.maximum(np.abs(di), np.abs(dj))
+    b_coef = (sz - low) / dist
+    a_coef = low + b_coef * dist
+    ray = np.repeat(np.arange(len(steps)), steps + 1)
+    k = np.arange(len(ray)) - np.repeat(np.cumsum(steps + 1) - (steps + 1), steps + 1)
+    n = steps[ray]
+    frac = np.divide(k, n, out=np.zeros(len(ray)), where=n > 0)
+    ii = np.rint(si[ray] + frac * di[ray]).astype(np.int64)
+    jj = np.rint(sj[ray] + frac * dj[ray]).astype(np.int64)
+    dcell = np.hypot((ox - r * ii) - sx[ray], (oy - r * jj) - sy[ray])
+    max_h = np.full(n0 * n1, np.inf)
+    np.minimum.at(max_h, ii * n1 + jj, a_coef[ray] - b_coef[ray] * dcell)
+    max_h[np.isinf(max_h)] = np.nan
+    max_h = max_h.reshape(n0, n1).astype(np.float32)
+    old = (stamp_s - un["time"]) > mapper.config.scanning_duration
+    with np.errstate(invalid="ignore"):
+        above = un["elevation"] - 3.0 * np.sqrt(un["variance"]) > max_h
+    remove = valid & old & np.isfinite(max_h) & above
+    for name in SCAN_LAYERS:
+        m.clear(name)
+    un["elevation"][remove] = np.nan
+    m.set_unwrapped("elevation", un["elevation"])
+    return int(remove.sum()), max_h
+
+
+def visibility_line(mapper: ElevationMapper, stamp: int, repeats: int) -> None:
+    """Time the visibility clean-up of the frames' scan layers against the numpy reference
+    (the layers are restored before every call) and cross-check the two."""
+    m = mapper.raw_map
+    saved = {name: m.get(name).copy() for name in m.layers}
+    rays = int(np.isfinite(m.get("lowest_scan_point")).sum())
+    stamp_s = (stamp - mapper.initial_stamp) * 1e-9
+
+    def timed(fn: Callable[[], object], clock: Callable[[], float]) -> float:
+        times = []
+        for _ in range(repeats):
+            for name, values in saved.items():
+                m.get(name)[...] = values
+            t0 = clock()
+            fn()
+            times.append(clock() - t0)
+        return 1e3 * float(np.median(times))
+
+    wall = timed(lambda: mapper.visibility_cleanup(stamp), time.perf_counter)
+    cpu = timed(lambda: mapper.visibility_cleanup(stamp), time.thread_time)
+    ref = timed(lambda: reference_visibility(mapper, stamp_s), time.thread_time)
+    print(
+        f"  {'visibility clean-up (' + str(rays) + ' rays)':34s} {wall:8.2f} {cpu:8.2f} "
+        f"{'':10s} {ref:11.2f} {ref / cpu:7.1f}x"
+    )
+    for name, values in saved.items():
+        m.get(name)[...] = values
+    layers = {name: m.get(name) for name in m.layers}
+    origin = m.position + 0.5 * m.length - 0.5 * m.resolution
+    max_h = max_height_layer(
+        layers,
+        start_index=tuple(m.start_index),
+        origin_x=float(origin[0]),
+        origin_y=float(origin[1]),
+        resolution=m.resolution,
+    )
+    n = mapper.visibility_cleanup(stamp)
+    elevation = m.get_unwrapped("elevation")
+    for name, values in saved.items():
+        m.get(name)[...] = values
+    n_ref, max_h_ref = reference_visibility(mapper, stamp_s)
+    same = (
+        n == n_ref
+        and np.array_equal(m.get_unwrapped("elevation"), elevation, equal_nan=True)
+        and np.array_equal(np.roll(max_h, -m.start_index, axis=(0, 1)), max_h_ref, equal_nan=True)
+    )
+    print(f"  cross-check: max height and {n} removed cells identical to the reference: {same}")
+
+
 def main() -> None:
     """Time add_point_cloud by stage, the fusion and the visibility clean-up; print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -267,11 +362,7 @@ def main() -> None:
     m.get("horizontal_variance_xy")[:] = 1e-7 * rng.random(tuple(m.size))
     own_cpu = 1e3 * median_time(full.fuse, max(3, repeats // 2), time.thread_time)
     print(f"  {'fuse full map, per-cell ellipses':34s} {'':8s} {own_cpu:8.2f}")
-    vis_cells = int(np.isfinite(mapper.raw_map.get("lowest_scan_point")).sum())
-    t0 = time.thread_time()
-    mapper.visibility_cleanup(stamp[0])
-    vis_cpu = 1e3 * (time.thread_time() - t0)
-    print(f"  {'visibility clean-up (' + str(vis_cells) + ' rays)':34s} {'':8s} {vis_cpu:8.2f}")
+    visibility_line(mapper, stamp[0], repeats)
     frame_wall = 1e3 * median_time(mapper.fuse, repeats, time.perf_counter)
     frame_cpu = 1e3 * median_time(mapper.fuse, repeats, time.thread_time)
     print(f"  {'fuse map after the frames':34s} {frame_wall:8.2f} {frame_cpu:8.2f}")

@@ -9,6 +9,7 @@ import pytest
 
 from gridmap.mapping import ElevationMapper, MappingConfig
 from gridmap.mapping.motion_update import RobotMotionMapUpdater, reduced_covariance
+from gridmap.mapping.visibility import SCAN_LAYERS, max_height_layer
 
 
 def _pose(x=0.0, y=0.0, z=0.0, yaw=0.0):
@@ -222,9 +223,61 @@ def test_visibility_cleanup_runs_at_its_rate_inside_add():
     assert "visibility" in stats.timings
 
 
-def test_max_height_layer_equals_a_per_ray_loop():
-    from gridmap.mapping.visibility import max_height_layer
+def _reference_max_height(un, origin, r):
+    """The vectorized numpy ray casting the compiled kernel replaced (unwrapped layers)."""
+    lowest, sensor_x, sensor_y, sensor_z = (un[name] for name in SCAN_LAYERS)
+    valid = np.isfinite(un["elevation"]) & np.isfinite(un["variance"])
+    origin_x, origin_y = (float(v) for v in origin)
+    n0, n1 = lowest.shape
+    cell_x = np.broadcast_to((origin_x - r * np.arange(n0))[:, None], (n0, n1))
+    cell_y = np.broadcast_to((origin_y - r * np.arange(n1))[None, :], (n0, n1))
+    max_h = np.full(n0 * n1, np.inf)
+    ti, tj = np.nonzero(valid & np.isfinite(lowest) & np.isfinite(sensor_x) & np.isfinite(sensor_y))
+    sx, sy, sz, low = (a[ti, tj].astype(np.float64) for a in (sensor_x, sensor_y, sensor_z, lowest))
+    si_f = (origin_x + 0.5 * r - sx) / r
+    sj_f = (origin_y + 0.5 * r - sy) / r
+    inside = (si_f >= 0) & (si_f < n0) & (sj_f >= 0) & (sj_f < n1)
+    dist = np.hypot(cell_x[ti, tj] - sx, cell_y[ti, tj] - sy)
+    keep = inside & (dist > 0)
+    ti, tj, sx, sy, sz, low, dist = (a[keep] for a in (ti, tj, sx, sy, sz, low, dist))
+    si = si_f[keep].astype(np.int64)
+    sj = sj_f[keep].astype(np.int64)
+    di, dj = ti - si, tj - sj
+    steps = np.maximum(np.abs(di), np.abs(dj))
+    b_coef = (sz - low) / dist
+    a_coef = low + b_coef * dist
+    counts = steps + 1
+    ray = np.repeat(np.arange(len(counts)), counts)
+    k = np.arange(len(ray)) - np.repeat(np.cumsum(counts) - counts, counts)
+    n = steps[ray]
+    frac = np.divide(k, n, out=np.zeros(len(ray)), where=n > 0)
+    ii = np.rint(si[ray] + frac * di[ray]).astype(np.int64)
+    jj = np.rint(sj[ray] + frac * dj[ray]).astype(np.int64)
+    dcell = np.hypot((origin_x - r * ii) - sx[ray], (origin_y - r * jj) - sy[ray])
+    with np.errstate(invalid="ignore"):  # NaN sensor heights
+        np.minimum.at(max_h, ii * n1 + jj, a_coef[ray] - b_coef[ray] * dcell)
+    out = max_h.reshape(n0, n1)
+    out[np.isinf(out)] = np.nan
+    return out.astype(np.float32)
 
+
+def _reference_removal(un, max_height, time_now, scanning_duration):
+    """The numpy removal mask the compiled kernel replaced (float32 arithmetic)."""
+    elevation, variance, time = un["elevation"], un["variance"], un["time"]
+    valid = np.isfinite(elevation) & np.isfinite(variance)
+    old = (time_now - time) > scanning_duration
+    with np.errstate(invalid="ignore"):
+        above = elevation - 3.0 * np.sqrt(variance) > max_height
+    return valid & old & np.isfinite(max_height) & above
+
+
+def _max_height(layers, start_index, origin_x, origin_y, r):
+    return max_height_layer(
+        layers, start_index=start_index, origin_x=origin_x, origin_y=origin_y, resolution=r
+    )
+
+
+def test_max_height_layer_equals_a_per_ray_loop():
     rng = np.random.default_rng(4)
     n0, n1, r = 12, 9, 0.1
     origin_x, origin_y = 0.55, 0.4  # centre of unwrapped cell (0, 0)
@@ -232,17 +285,15 @@ def test_max_height_layer_equals_a_per_ray_loop():
     cy = np.broadcast_to((origin_y - r * np.arange(n1))[None, :], (n0, n1))
     lowest = np.where(rng.random((n0, n1)) < 0.5, rng.uniform(0, 0.3, (n0, n1)), np.nan)
     sensor = [np.full((n0, n1), v) for v in (rng.uniform(-0.5, 0.5), rng.uniform(-0.4, 0.4), 1.2)]
-    valid = np.ones((n0, n1), dtype=bool)
-    got = max_height_layer(
-        lowest.astype(np.float32),
-        *(s.astype(np.float32) for s in sensor),
-        valid=valid,
-        cell_x=cx,
-        cell_y=cy,
-        origin_x=origin_x,
-        origin_y=origin_y,
-        resolution=r,
-    )
+    layers = {
+        "elevation": np.zeros((n0, n1), dtype=np.float32),
+        "variance": np.zeros((n0, n1), dtype=np.float32),
+        "lowest_scan_point": lowest.astype(np.float32),
+        "sensor_x_at_lowest_scan": sensor[0].astype(np.float32),
+        "sensor_y_at_lowest_scan": sensor[1].astype(np.float32),
+        "sensor_z_at_lowest_scan": sensor[2].astype(np.float32),
+    }
+    got = _max_height(layers, (0, 0), origin_x, origin_y, r)
     ref = np.full((n0, n1), np.inf)
     sx, sy, sz = (float(s[0, 0]) for s in sensor)
     sx, sy, sz = float(np.float32(sx)), float(np.float32(sy)), float(np.float32(sz))
@@ -262,3 +313,108 @@ def test_max_height_layer_equals_a_per_ray_loop():
                 ref[i, j] = min(ref[i, j], low + (sz - low) / dist * (dist - dc))
     ref[np.isinf(ref)] = np.nan
     assert np.allclose(got, ref, atol=1e-5, equal_nan=True)
+
+
+TIME_NOW, SCANNING_DURATION = 2.4, 0.7  # float32 and float64 time arithmetic disagree
+
+
+def _random_scan_map(seed, resolution):
+    """A moved raw map with random layers and the special cases of the ray casting."""
+    from gridmap.grid_map import GridMap
+
+    rng = np.random.default_rng(seed)
+    m = GridMap(["elevation", "variance", "time", *SCAN_LAYERS])
+    m.set_geometry((3.0, 2.5), resolution, (0.0, 0.0))
+    m.move((0.375 + 0.5 * resolution, -0.625))  # start index ≠ (0, 0)
+    shape = tuple(m.size)
+    sensors = np.array(
+        [
+            [*m.get_position(m.get_index((0.4, 0.3))), 1.5],  # on a cell centre
+            [rng.uniform(-1.0, 1.5), rng.uniform(-1.8, 0.5), rng.uniform(0.5, 2.0)],
+            [rng.uniform(-1.0, 1.5), rng.uniform(-1.8, 0.5), rng.uniform(0.5, 2.0)],
+            [3.0, 0.0, 1.0],  # outside the map: its rays are not cast
+        ]
+    )
+    pick = rng.integers(0, len(sensors), shape)  # interleaved sensors
+    under = [tuple(m.get_index(sensor[:2])) for sensor in sensors[:3]]
+    for k, idx in enumerate(under):  # rays of length 0: the sensor in the ray's own cell
+        pick[idx] = k  # (distance 0 too on the exact cell centre: not cast)
+    for axis, name in enumerate(SCAN_LAYERS[1:]):
+        m.get(name)[...] = sensors[pick, axis]
+    own = rng.random(shape) < 0.05  # cells with a sensor of their own
+    m.get("sensor_x_at_lowest_scan")[own] = rng.uniform(-1.2, 1.9, own.sum())
+    m.get("sensor_y_at_lowest_scan")[own] = rng.uniform(-1.9, 0.6, own.sum())
+    m.get("sensor_z_at_lowest_scan")[own & (rng.random(shape) < 0.2)] = np.nan  # NaN heights win
+    m.get("lowest_scan_point")[...] = np.where(
+        rng.random(shape) < 0.7, rng.uniform(-0.2, 0.6, shape), np.nan
+    )
+    m.get("elevation")[...] = np.where(rng.random(shape) < 0.85, rng.uniform(0, 1.2, shape), np.nan)
+    m.get("variance")[...] = np.where(rng.random(shape) < 0.95, rng.uniform(0, 0.01, shape), np.inf)
+    for k, idx in enumerate(under):
+        for name, value in zip(m.layers, (0.0, 0.0, 0.0, 0.0, *sensors[k]), strict=True):
+            m.get(name)[idx] = value
+    # times around time_now − scanning_duration, where float32 and float64 arithmetic disagree
+    edge = np.float32(np.float32(TIME_NOW) - np.float32(SCANNING_DURATION))
+    near = edge + np.arange(-4, 5).astype(np.float32) * np.spacing(edge)
+    m.get("time")[...] = np.where(
+        rng.random(shape) < 0.3, rng.choice(near, shape), rng.uniform(0.0, 3.0, shape)
+    )
+    return m
+
+
+@pytest.mark.parametrize("resolution", [0.125, 0.1])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_visibility_equals_the_numpy_reference_bit_for_bit(seed, resolution):
+    from gridmap.mapping.visibility import remove_seen_through
+
+    m = _random_scan_map(seed, resolution)
+    assert not m.is_default_start_index()
+    r = m.resolution
+    origin = m.position + 0.5 * m.length - 0.5 * r
+    un = {name: m.get_unwrapped(name) for name in m.layers}
+    ref = _reference_max_height(un, origin, r)
+    layers = {name: m.get(name) for name in m.layers}
+    got = _max_height(layers, tuple(m.start_index), *origin, r)
+    got_un = np.roll(got, (-m.start_index[0], -m.start_index[1]), axis=(0, 1))
+    finite = np.isfinite(ref)
+    assert np.array_equal(np.isnan(got_un), np.isnan(ref))
+    assert np.array_equal(got_un[finite].view(np.uint32), ref[finite].view(np.uint32))
+    assert 0.2 < finite.mean() < 1.0  # rays passed most cells, not all
+
+    remove = _reference_removal(un, ref, TIME_NOW, SCANNING_DURATION)
+    in_float64 = _reference_removal(
+        {**un, "time": un["time"].astype(np.float64)}, ref, TIME_NOW, SCANNING_DURATION
+    )
+    assert (remove != in_float64).any()  # the data tells float32 time arithmetic from float64
+    n = remove_seen_through(layers, got, time_now=TIME_NOW, scanning_duration=SCANNING_DURATION)
+    assert n == remove.sum() > 0
+    expected = np.where(remove, np.float32(np.nan), un["elevation"])
+    assert np.array_equal(m.get_unwrapped("elevation"), expected, equal_nan=True)
+    assert (np.isfinite(expected) & np.isfinite(ref)).any()  # kept cells under rays too
+
+
+def test_mapper_visibility_cleanup_on_a_moved_map_equals_the_reference():
+    mapper = _mapper(0.35, -0.42)
+    s1 = (0.55, 0.05, 2.0)
+    mapper.add_point_cloud(_points_below(s1, [(0.55, 0.05, 0.8)]), 0, _sensor_at(*s1), np.eye(4))
+    m = mapper.raw_map
+    assert not m.is_default_start_index()
+    rng = np.random.default_rng(7)
+    shape = tuple(m.size)
+    m.get("elevation")[...] = np.where(rng.random(shape) < 0.9, rng.uniform(0, 1.0, shape), np.nan)
+    m.get("variance")[...] = rng.uniform(1e-6, 1e-2, shape)
+    m.get("time")[...] = rng.uniform(0.0, 2.0, shape)
+    m.get("lowest_scan_point")[...] = rng.uniform(0.0, 0.4, shape)
+    m.get("sensor_x_at_lowest_scan")[...] = np.where(rng.random(shape) < 0.5, 0.1, -0.6)
+    m.get("sensor_y_at_lowest_scan")[...] = np.where(rng.random(shape) < 0.5, -0.3, 0.2)
+    m.get("sensor_z_at_lowest_scan")[...] = 1.2
+    un = {name: m.get_unwrapped(name) for name in m.layers}
+    r = m.resolution
+    origin = m.position + 0.5 * m.length - 0.5 * r
+    ref = _reference_max_height(un, origin, r)
+    remove = _reference_removal(un, ref, time_now=2.5, scanning_duration=1.0)
+    n = mapper.visibility_cleanup(int(2.5e9))
+    assert n == remove.sum() > 0
+    expected = np.where(remove, np.float32(np.nan), un["elevation"])
+    assert np.array_equal(m.get_unwrapped("elevation"), expected, equal_nan=True)
+    assert mapper.summary["cells_removed_visibility"] == n

@@ -506,40 +506,25 @@ class ElevationMapper:
     def visibility_cleanup(self, stamp: int) -> int:
         """Remove cells that later rays passed beneath; returns the number of removed cells."""
         m = self._raw
-        un = {name: m.get_unwrapped(name) for name in RAW_LAYERS if name != "color"}
-        valid = np.isfinite(un["elevation"]) & np.isfinite(un["variance"])
+        layers = {name: m.get(name) for name in (*visibility.CELL_LAYERS, *visibility.SCAN_LAYERS)}
         r = m.resolution
-        origin = m.position + 0.5 * m.length - 0.5 * r
-        n0, n1 = (int(s) for s in m.size)
-        cx = np.broadcast_to((origin[0] - r * np.arange(n0))[:, None], (n0, n1))
-        cy = np.broadcast_to((origin[1] - r * np.arange(n1))[None, :], (n0, n1))
+        origin = m.position + 0.5 * m.length - 0.5 * r  # unwrapped cell (0, 0)
         max_h = visibility.max_height_layer(
-            un["lowest_scan_point"],
-            un["sensor_x_at_lowest_scan"],
-            un["sensor_y_at_lowest_scan"],
-            un["sensor_z_at_lowest_scan"],
-            valid=valid,
-            cell_x=cx,
-            cell_y=cy,
+            layers,
+            start_index=tuple(m.start_index),
             origin_x=float(origin[0]),
             origin_y=float(origin[1]),
             resolution=r,
         )
-        remove = visibility.cells_to_remove(
-            un["elevation"],
-            un["variance"],
-            un["time"],
+        n = visibility.remove_seen_through(
+            layers,
             max_h,
             time_now=self._seconds(stamp),
             scanning_duration=self.config.scanning_duration,
         )
         for name in visibility.SCAN_LAYERS:
             m.clear(name)
-        n = int(remove.sum())
         if n:
-            elevation = un["elevation"]
-            elevation[remove] = np.nan
-            m.set_unwrapped("elevation", elevation)
             self.summary["cells_removed_visibility"] += n
         return n
 

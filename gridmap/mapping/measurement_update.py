@@ -1,4 +1,4 @@
-"""The measurement update: fuse the points of one cloud into the raw map, vectorized.
+"""The measurement update: fuse the points of one cloud into the raw map (a compiled kernel).
 
 Rule for several points of one cloud in one cell (independent of the order of the points):
 
@@ -20,6 +20,9 @@ Rule for several points of one cloud in one cell (independent of the order of th
 Cells that take a measurement (new or fused) get time, horizontal variances reset to the
 minimum, the colour of their highest point and the lowest ``z + 3σ`` of the used points with the
 sensor position (for the visibility clean-up).
+
+The kernel sums in the order of the points, in the same float32/float64 types as the numpy
+implementation it replaced, which it matches bit for bit.
 """
 
 from __future__ import annotations
