@@ -142,12 +142,14 @@ class PoseTrack:
 
     def at(self, stamp: int) -> np.ndarray:
         """The 4×4 pose at ``stamp`` [ns]."""
-        return self.at_many([stamp])[0]
+        return self._series.at_one(stamp, self.tolerance, self._name(), self.max_gap)
 
     def at_many(self, stamps: ArrayLike) -> np.ndarray:
         """Poses (N, 4, 4) at ``stamps`` [ns], vectorized."""
-        name = f"pose {self.frame_id} -> {self.child_frame_id}".strip()
-        return self._series.at(stamps, self.tolerance, name, self.max_gap)
+        return self._series.at(stamps, self.tolerance, self._name(), self.max_gap)
+
+    def _name(self) -> str:
+        return f"pose {self.frame_id} -> {self.child_frame_id}".strip()
 
     def covariance_at(self, stamp: int) -> np.ndarray | None:
         """6×6 covariance at ``stamp`` (linear between neighbours), None without covariances."""
@@ -159,7 +161,7 @@ class PoseTrack:
             return values[0].reshape(6, 6).copy()
         if stamp >= keys[-1]:
             return values[-1].reshape(6, 6).copy()
-        upper = int(np.searchsorted(keys, stamp))
+        upper = int(keys.searchsorted(stamp))
         t0, t1 = int(keys[upper - 1]), int(keys[upper])
         fraction = (stamp - t0) / (t1 - t0)
         return ((1 - fraction) * values[upper - 1] + fraction * values[upper]).reshape(6, 6)

@@ -23,6 +23,7 @@ logger = logging.getLogger(__name__)
 
 STATIC_TOPICS = ("/tf_static",)
 TF_TOPICS = ("/tf", "/tf_static")
+_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
 
 
 class TransformLookupError(GridMapError, LookupError):
@@ -62,44 +63,64 @@ def quaternion_to_matrix(q: ArrayLike) -> np.ndarray:
 
 
 def _quaternion_to_matrix_1(x: float, y: float, z: float, w: float) -> np.ndarray:
+    return np.array(_rotation_rows(x, y, z, w))
+
+
+def _rotation_rows(x: float, y: float, z: float, w: float) -> list[list[float]]:
+    """The rows of the rotation of one quaternion, in plain floats (normalizes)."""
     norm = math.sqrt(x * x + y * y + z * z + w * w)
     if norm == 0:
         raise ValueError("zero quaternion")
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+
+
+def _transform_matrix_1(
+    translation: Sequence[float], x: float, y: float, z: float, w: float
+) -> np.ndarray:
+    """:func:`transform_matrix` of one translation and one quaternion, in one array build."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_rows(x, y, z, w)
+    tx, ty, tz = translation
+    flat = [r00, r01, r02, tx, r10, r11, r12, ty, r20, r21, r22, tz, 0.0, 0.0, 0.0, 1.0]
+    return np.array(flat, dtype=np.float64).reshape(4, 4)
 
 
 def matrix_to_quaternion(matrix: ArrayLike) -> np.ndarray:
     """3×3 (or 4×4) rotation matrix → unit quaternion (x, y, z, w) with w ≥ 0."""
-    m = np.asarray(matrix, dtype=np.float64)[:3, :3]
-    trace = np.trace(m)
+    # Plain floats (~5× faster than numpy scalars for one matrix). No division by zero: each
+    # branch's square root argument exceeds 1 (or is nan).
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(matrix, dtype=np.float64)[
+        :3, :3
+    ].tolist()
+    trace = m00 + m11 + m22
     if trace > 0:
-        s = 2.0 * np.sqrt(trace + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+        s = 2.0 * math.sqrt(trace + 1.0)
+        q = [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, s / 4]
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = [s / 4, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s]
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = [(m01 + m10) / s, s / 4, (m12 + m21) / s, (m02 - m20) / s]
     else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = [(m02 + m20) / s, (m12 + m21) / s, s / 4, (m10 - m01) / s]
+    quaternion = np.array(q, dtype=np.float64)
+    quaternion /= math.sqrt(quaternion.dot(quaternion))  # as np.linalg.norm, bit for bit
+    return -quaternion if quaternion[3] < 0 else quaternion
 
 
 def transform_matrix(translation: ArrayLike, quaternion: ArrayLike) -> np.ndarray:
     """Translation (3,) and quaternion (x, y, z, w) → 4×4 matrix (also batched: (..., 4, 4))."""
     t = np.asarray(translation, dtype=np.float64)
-    rotation = quaternion_to_matrix(quaternion)
+    q = np.asarray(quaternion, dtype=np.float64)
+    if t.shape == (3,) and q.shape == (4,):  # one pose: one array build
+        return _transform_matrix_1(t.tolist(), *q.tolist())
+    rotation = quaternion_to_matrix(q)
     out = np.zeros((*rotation.shape[:-2], 4, 4))
     out[..., :3, :3] = rotation
     out[..., :3, 3] = t
@@ -144,16 +165,46 @@ def slerp(q0: ArrayLike, q1: ArrayLike, fraction: ArrayLike) -> np.ndarray:
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
+def _slerp_1(a: Sequence[float], b: Sequence[float], t: float) -> list[float]:
+    """:func:`slerp` of two quaternions in plain floats, with the same operations in the same
+    order (numpy's ``arccos`` / ``sin`` on the floats), so the result is the same to the bit."""
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    norm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+    a0, a1, a2, a3 = a0 / norm, a1 / norm, a2 / norm, a3 / norm
+    norm = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3)
+    b0, b1, b2, b3 = b0 / norm, b1 / norm, b2 / norm, b3 / norm
+    dot = a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3
+    if dot < 0:
+        b0, b1, b2, b3 = -b0, -b1, -b2, -b3
+    dot = abs(dot)
+    # numpy's arccos may differ from math.acos in the last bit (SIMD builds)
+    theta = float(np.arccos(min(max(dot, -1.0), 1.0)))
+    sin = float(np.sin(theta))
+    if sin < 1e-9:
+        wa, wb = 1.0 - t, t
+    else:
+        wa = float(np.sin((1.0 - t) * theta)) / sin
+        wb = float(np.sin(t * theta)) / sin
+    o0, o1, o2, o3 = wa * a0 + wb * b0, wa * a1 + wb * b1, wa * a2 + wb * b2, wa * a3 + wb * b3
+    norm = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2 + o3 * o3)
+    return [o0 / norm, o1 / norm, o2 / norm, o3 / norm]
+
+
 def transform_msg_to_matrix(transform: Any) -> np.ndarray:
     """geometry_msgs/Transform → 4×4."""
     t, r = transform.translation, transform.rotation
-    return transform_matrix([t.x, t.y, t.z], [r.x, r.y, r.z, r.w])
+    return _transform_matrix_1(
+        [float(t.x), float(t.y), float(t.z)], float(r.x), float(r.y), float(r.z), float(r.w)
+    )
 
 
 def pose_msg_to_matrix(pose: Any) -> np.ndarray:
     """geometry_msgs/Pose → 4×4."""
     p, r = pose.position, pose.orientation
-    return transform_matrix([p.x, p.y, p.z], [r.x, r.y, r.z, r.w])
+    return _transform_matrix_1(
+        [float(p.x), float(p.y), float(p.z)], float(r.x), float(r.y), float(r.z), float(r.w)
+    )
 
 
 # --- time series of one transform ----------------------------------------------------------
@@ -228,15 +279,14 @@ class SortedSamples:
     def drop_older_than(self, window: int) -> None:
         """Forget the samples more than ``window`` ns older than the newest one, except the
         newest of those (so every stamp of the window stays bracketed) and the last two."""
-        size = len(self)
-        if size <= 2:
+        start, end = self._start, self._end
+        if end - start <= 2:
             return
-        stamps = self.stamps
-        cutoff = int(stamps[-1]) - int(window)
-        if stamps[1] >= cutoff:
+        cutoff = int(self._stamps[end - 1]) - int(window)
+        if self._stamps[start + 1] >= cutoff:  # (called on every append: no views)
             return
-        older = int(np.searchsorted(stamps, cutoff, side="left")) - 1
-        self.drop_front(min(older, size - 2))
+        older = int(self.stamps.searchsorted(cutoff, side="left")) - 1
+        self.drop_front(min(older, end - start - 2))
 
 
 class TransformSeries:
@@ -301,8 +351,67 @@ class TransformSeries:
         gap between samples longer than that, and further than ``tolerance`` from both of its
         ends, raises too (reason ``"gap"``).
         """
-        times, translations, quaternions = self.arrays()
         query = np.atleast_1d(np.asarray(stamps, dtype=np.int64))
+        if query.shape == (1,):
+            one = self._interpolate_one(int(query[0]), tolerance, max_gap)
+            if one is not None:
+                return one[None]
+        return self._interpolate(query, tolerance, name, max_gap)
+
+    def at_one(
+        self, stamp: int, tolerance: int, name: str = "transform", max_gap: int | None = None
+    ) -> np.ndarray:
+        """The transform (4, 4) at one stamp: ``at([stamp], ...)[0]``, without the arrays."""
+        one = self._interpolate_one(int(stamp), tolerance, max_gap)
+        if one is None:
+            one = self._interpolate(np.array([stamp], dtype=np.int64), tolerance, name, max_gap)[0]
+        return one
+
+    def _interpolate_one(
+        self, stamp: int, tolerance: int, max_gap: int | None
+    ) -> np.ndarray | None:
+        """:meth:`_interpolate` of one stamp in plain floats, the same operations in the same
+        order; None where that would raise (outside the tolerance, in a gap, no data): the
+        errors are made in one place, :meth:`_interpolate`."""
+        samples = self._samples
+        count = len(samples)
+        if count == 0:
+            return None
+        times = samples.stamps
+        first, last = int(times[0]), int(times[-1])
+        low, high = first - tolerance, last + tolerance
+        if not (_INT64_MIN <= low <= stamp <= high <= _INT64_MAX):  # (int64 as numpy computes)
+            return None
+        clamped = min(max(stamp, first), last)
+        if count == 1:
+            lower = upper = 0
+        else:
+            upper = min(max(int(times.searchsorted(clamped)), 1), count - 1)
+            lower = upper - 1
+        t0, t1 = int(times[lower]), int(times[upper])
+        span = t1 - t0
+        if max_gap is not None and span > max_gap and min(clamped - t0, t1 - clamped) > tolerance:
+            return None
+        fraction = float(clamped - t0) / float(span) if span > 0 else 0.0
+        translations, quaternions = samples.values(0), samples.values(1)
+        (x0, y0, z0), (x1, y1, z1) = translations[lower].tolist(), translations[upper].tolist()
+        translation = [
+            x0 + fraction * (x1 - x0),
+            y0 + fraction * (y1 - y0),
+            z0 + fraction * (z1 - z0),
+        ]
+        try:
+            quaternion = _slerp_1(
+                quaternions[lower].tolist(), quaternions[upper].tolist(), fraction
+            )
+        except ZeroDivisionError:  # a zero quaternion: numpy's nan
+            return None
+        return _transform_matrix_1(translation, *quaternion)
+
+    def _interpolate(
+        self, query: np.ndarray, tolerance: int, name: str, max_gap: int | None
+    ) -> np.ndarray:
+        times, translations, quaternions = self.arrays()
         if times.size == 0:
             raise TransformLookupError(f"{name}: no data", reason="no_data")
         before = query < times[0] - tolerance
@@ -378,6 +487,9 @@ class TransformBuffer:
         self.max_history = None if max_history is None else int(max_history)
         self.max_gap = None if max_gap is None else int(max_gap)
         self._links: dict[str, _Link] = {}
+        # T_target_source of the (target, source) pairs joined only by static links; emptied
+        # whenever the tree or a static link changes (see set_transform)
+        self._static_lookups: dict[tuple[str, str], np.ndarray] = {}
 
     # filling ---------------------------------------------------------------------------
     def set_transform(
@@ -393,7 +505,9 @@ class TransformBuffer:
                 logger.warning("frame %s changes parent from %s to %s", child, link.parent, parent)
             link = _Link(parent, static, TransformSeries(None if static else self.max_history))
             self._links[child] = link
+            self._static_lookups.clear()
         if static:
+            self._static_lookups.clear()
             link.series = TransformSeries()
         link.series.add(int(stamp), matrix)
         if static:
@@ -496,16 +610,28 @@ class TransformBuffer:
 
     def lookup(self, target_frame: str, source_frame: str, stamp: int | None = None) -> np.ndarray:
         """``T_target_source`` (4×4) at ``stamp`` [ns]; None → each link's latest sample."""
-        return self.lookup_many(target_frame, source_frame, [stamp])[0]
+        key = (_strip(target_frame), _strip(source_frame))
+        known = self._static_lookups.get(key)
+        if known is not None:
+            return known.copy()
+        matrices, static = self._compose(*key, [stamp])
+        if static:  # the same at every stamp until a link changes
+            self._static_lookups[key] = matrices[0].copy()
+        return matrices[0]
 
     def lookup_many(
         self, target_frame: str, source_frame: str, stamps: Sequence[int | None] | np.ndarray
     ) -> np.ndarray:
         """``T_target_source`` at many stamps: (N, 4, 4), vectorized over the stamps."""
-        target, source = _strip(target_frame), _strip(source_frame)
+        return self._compose(_strip(target_frame), _strip(source_frame), stamps)[0]
+
+    def _compose(
+        self, target: str, source: str, stamps: Sequence[int | None] | np.ndarray
+    ) -> tuple[np.ndarray, bool]:
+        """``T_target_source`` (N, 4, 4), and whether every link between is static."""
         count = len(stamps)
         if target == source:
-            return np.broadcast_to(np.eye(4), (count, 4, 4)).copy()
+            return np.broadcast_to(np.eye(4), (count, 4, 4)).copy(), False
         up_source = self._chain(source)
         up_target = self._chain(target)
         common = next((f for f in up_source if f in set(up_target)), None)
@@ -515,9 +641,11 @@ class TransformBuffer:
                 f"(trees rooted at {up_source[-1]} and {up_target[-1]})",
                 reason="not_connected",
             )
+        between = up_source[: up_source.index(common)] + up_target[: up_target.index(common)]
+        static = all(self._links[f].static and self._links[f].matrix is not None for f in between)
         t_common_source = self._to_ancestor(up_source, common, stamps)
         t_common_target = self._to_ancestor(up_target, common, stamps)
-        return invert_transform(t_common_target) @ t_common_source
+        return invert_transform(t_common_target) @ t_common_source, static
 
     def can_transform(self, target_frame: str, source_frame: str, stamp: int | None = None) -> bool:
         """Whether :meth:`lookup` would succeed."""
