@@ -882,7 +882,7 @@ class Replay:
 
         rec = self.rec
         set_time(rec, item.stamp)
-        log_pose(rec, "world/robot", base_to_map)
+        log_pose(rec, "world/robot", base_to_map, decorate=self.summary.frames_used == 1)
         frame = _strip(item.msg.header.frame_id) or self.sensor_frame
         sensor_path = self._static_sensor_entity(frame)
         if sensor_path is None:
@@ -893,10 +893,10 @@ class Replay:
             )
         max_points = self.options.rrd_max_points
         if 0 < max_points < len(xyz):
-            # Evenly spaced points, picked without passes over all of them (~11 ms a 640×480
+            # Every n-th point, picked without passes over all of them (~11 ms a 640×480
             # frame); the cloud still holds the invalid returns: NaN (log_point_cloud drops
             # them) and (0, 0, 0), dropped here.
-            xyz = xyz[np.linspace(0, len(xyz) - 1, max_points).astype(np.int64)]
+            xyz = xyz[:: -(-len(xyz) // max_points)]
         xyz = xyz[(xyz[:, 0] != 0) | (xyz[:, 1] != 0) | (xyz[:, 2] != 0)]
         log_point_cloud(rec, f"{sensor_path}/cloud", xyz, max_points=max_points)
         # Per frame: point counts and the time of each stage of this frame (ms).

@@ -361,18 +361,23 @@ def log_pose(
     *,
     axis_length: float = 0.3,
     body_size: tuple[float, float, float] | None = (0.6, 0.4, 0.2),
+    decorate: bool = True,
 ) -> None:
-    """Log a robot pose: a transform at ``entity_path`` with axes, and a box for the body."""
+    """Log a robot pose: a transform at ``entity_path`` with axes, and a box for the body.
+
+    The axes and the box do not change with the pose: they are logged as static data, and a
+    caller logging a pose per frame passes ``decorate=False`` after the first one.
+    """
     translation, rotation = _split_transform(transform_4x4)
-    rec.log(
-        entity_path,
-        rr.Transform3D(translation=translation, mat3x3=rotation),
-        rr.TransformAxes3D(axis_length),
-    )
+    rec.log(entity_path, rr.Transform3D(translation=translation, mat3x3=rotation))
+    if not decorate:
+        return
+    rec.log(entity_path, rr.TransformAxes3D(axis_length), static=True)
     if body_size is not None:
         rec.log(
             f"{entity_path}/body",
             rr.Boxes3D(half_sizes=[0.5 * np.asarray(body_size)], colors=[(230, 160, 40, 255)]),
+            static=True,
         )
 
 
