@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +25,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from timing import median_time
 
 from gridmap import geometry
 from gridmap.grid_map import GridMap
@@ -62,19 +62,6 @@ def case(factory: Callable[[], Case]) -> Callable[[], Case]:
     """Register a benchmark row (the factory builds its data only when the row runs)."""
     CASES.append(factory)
     return factory
-
-
-def median_time(func: Callable[[], object], repeats: int, number: int = 1) -> float:
-    """Median wall time of one call of ``func`` in seconds (one warm-up round first)."""
-    for _ in range(number):
-        func()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            func()
-        times.append((time.perf_counter() - t0) / number)
-    return statistics.median(times)
 
 
 def big_map(moved: bool, layers: int = 1) -> GridMap:
@@ -435,14 +422,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.only and args.only not in factory.__name__:
             continue
         row = factory()
-        ours = median_time(row.run, args.repeats, row.number)
+        ours = median_time(row.run, args.repeats, number=row.number, warmup=row.number)
         cells = [
             f"{row.operation:<32} {row.size:<28} {format_time(ours):>10}",
             f"{format_time(row.target_s) if row.target_s else '-':>9}",
             f"{row.items / ours:>11.3g}/s",
         ]
         for ref in row.references:
-            t = median_time(ref.run, max(3, args.repeats // 2), ref.number) * ref.scale
+            t = median_time(
+                ref.run, max(3, args.repeats // 2), number=ref.number, warmup=ref.number
+            )
+            t *= ref.scale
             cells.append(f"{format_time(t):>12} {t / ours:>7.1f}x")
         print(" ".join(cells))
     print("ratio = reference time / our time (higher is better); loops are timed on a subsample")

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -25,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from timing import median_time
 
 from gridmap.grid_map import GridMap
 from gridmap.iterators import (
@@ -35,17 +36,6 @@ from gridmap.iterators import (
     SpiralIterator,
 )
 from gridmap.polygon import Polygon
-
-
-def median_time(func: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``func`` in seconds (one warm-up call first)."""
-    func()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def make_map(moved: bool) -> GridMap:
@@ -153,9 +143,9 @@ def bench_map(moved: bool, repeats: int, rows: list[Row]) -> None:
     it = CircleIterator(m, centre, radius)
     naive = (x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius * radius
     assert np.array_equal(it.mask(), naive), "circle mask differs from the naive reference"
-    t = median_time(lambda: CircleIterator(m, centre, radius).mask(), repeats)
+    t = median_time(lambda: CircleIterator(m, centre, radius).mask(), repeats, warmup=1)
     t_naive = median_time(
-        lambda: (x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius * radius, few
+        lambda: (x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius * radius, few, warmup=1
     )
     t_loop = loop_over_submap(
         m,
@@ -168,7 +158,7 @@ def bench_map(moved: bool, repeats: int, rows: list[Row]) -> None:
     cells = int(np.prod(it.submap_size))
     record(rows, "circle r=2 m mask" + tag, cells, t, loop_t=t_loop, naive_t=t_naive,
            extent=extent)  # fmt: skip
-    t = median_time(lambda: CircleIterator(m, centre, radius).indices(), few)
+    t = median_time(lambda: CircleIterator(m, centre, radius).indices(), few, warmup=1)
     record(rows, "circle r=2 m indices" + tag, cells, t, loop_t=t_loop, extent=extent)
 
     # polygon, 12 vertices, ≈ a quarter of the map
@@ -177,8 +167,8 @@ def bench_map(moved: bool, repeats: int, rows: list[Row]) -> None:
     pts = np.column_stack([x.ravel(), y.ravel()])
     naive = poly.is_inside(pts).reshape(x.shape)
     assert np.array_equal(it.mask(), naive), "polygon mask differs from the naive reference"
-    t = median_time(lambda: PolygonIterator(m, poly).mask(), repeats)
-    t_naive = median_time(lambda: poly.is_inside(pts), 3)
+    t = median_time(lambda: PolygonIterator(m, poly).mask(), repeats, warmup=1)
+    t_naive = median_time(lambda: poly.is_inside(pts), 3, warmup=1)
     t_loop = loop_over_submap(
         m, it._start, it._size, polygon_inside_scalar(poly.vertices), row_step=25
     )
@@ -186,12 +176,14 @@ def bench_map(moved: bool, repeats: int, rows: list[Row]) -> None:
     cells = int(np.prod(it.submap_size))
     name = f"polygon 12 v. ({poly.area():.0f} m2) mask" + tag
     record(rows, name, cells, t, loop_t=t_loop, naive_t=t_naive, extent=extent)
-    t = median_time(lambda: PolygonIterator(m, poly).indices(), few)
+    t = median_time(lambda: PolygonIterator(m, poly).indices(), few, warmup=1)
     record(rows, "polygon 12 v. indices" + tag, cells, t, loop_t=t_loop, extent=extent)
 
     # ellipse 4 × 2 m rotated 0.5 rad
     it = EllipseIterator(m, (-1.0, 0.5), (4.0, 2.0), 0.5)
-    t = median_time(lambda: EllipseIterator(m, (-1.0, 0.5), (4.0, 2.0), 0.5).mask(), repeats)
+    t = median_time(
+        lambda: EllipseIterator(m, (-1.0, 0.5), (4.0, 2.0), 0.5).mask(), repeats, warmup=1
+    )
     c, s = math.cos(0.5), math.sin(0.5)
     dx, dy = x + 1.0, y - 0.5
 
@@ -199,18 +191,18 @@ def bench_map(moved: bool, repeats: int, rows: list[Row]) -> None:
         return (c * dx + s * dy) ** 2 / 4.0 + (s * dx - c * dy) ** 2 / 1.0 <= 1.0
 
     assert np.array_equal(it.mask(), ellipse_naive())
-    t_naive = median_time(ellipse_naive, 3)
+    t_naive = median_time(ellipse_naive, 3, warmup=1)
     extent = f"{it.submap_size[0]}x{it.submap_size[1]}"
     record(rows, "ellipse 4x2 m mask" + tag, int(np.prod(it.submap_size)), t, naive_t=t_naive,
            extent=extent)  # fmt: skip
 
     # line across the map, from outside to outside
-    t = median_time(lambda: LineIterator(m, (-6.0, -4.0), (6.0, 3.5)).indices(), repeats)
+    t = median_time(lambda: LineIterator(m, (-6.0, -4.0), (6.0, 3.5)).indices(), repeats, warmup=1)
     record(rows, "line 12 m indices" + tag, len(LineIterator(m, (-6.0, -4.0), (6.0, 3.5))), t)
 
     # spiral r = 1 m (ring shapes cached after the first call)
     it = SpiralIterator(m, (0.1, 0.2), 1.0)
-    t = median_time(lambda: SpiralIterator(m, (0.1, 0.2), 1.0).indices(), few)
+    t = median_time(lambda: SpiralIterator(m, (0.1, 0.2), 1.0).indices(), few, warmup=1)
     record(rows, "spiral r=1 m indices" + tag, len(it), t)
 
 

@@ -13,16 +13,15 @@ synthetic clouds only.
 from __future__ import annotations
 
 import argparse
-import statistics
 import struct
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from timing import median_time
 
 from gridmap.io.pcd import _lzf_decompress_python
 from gridmap.io.pointcloud2 import array_to_pointcloud2, pointcloud2_to_array
@@ -31,15 +30,6 @@ from gridmap.io.typestore import get_typestore
 
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 CODES = {1: "b", 2: "B", 3: "h", 4: "H", 5: "i", 6: "I", 7: "f", 8: "d"}
-
-
-def median_time(func: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def struct_loop(msg, step: int = 20) -> int:

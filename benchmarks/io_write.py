@@ -8,9 +8,7 @@ reference / ours (> 1: ours is faster).
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,6 +16,7 @@ import cv2
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Rosbag2Writer
+from timing import median_time
 
 from gridmap.grid_map import GridMap
 from gridmap.io.conversions import to_occupancy_grid, to_point_cloud
@@ -25,15 +24,6 @@ from gridmap.io.grid_map_msg import GRID_MAP_MSGTYPE, grid_map_to_message, messa
 from gridmap.io.images import save_layer_png
 from gridmap.io.typestore import get_typestore
 from gridmap.io.writer import BagWriter
-
-
-def median_time(function: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def make_map(n: int) -> GridMap:

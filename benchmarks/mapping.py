@@ -24,6 +24,7 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.special import ndtr  # noqa: E402
+from timing import median_time  # noqa: E402
 
 from gridmap.grid_map import GridMap  # noqa: E402
 from gridmap.mapping import ElevationMapper, MappingConfig, sensor_preset  # noqa: E402
@@ -51,18 +52,6 @@ def camera_frame(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     pts = dirs * depth[:, None]
     pts[:, 2] += rng.normal(0, 0.002, len(pts))
     return pts.reshape(HEIGHT, WIDTH, 3).astype(np.float32), sensor_to_base
-
-
-def median_time(
-    fn: Callable[[], object], repeats: int, clock: Callable[[], float] = time.perf_counter
-) -> float:
-    """Median seconds of ``repeats`` calls of ``fn`` measured with ``clock``."""
-    times = []
-    for _ in range(repeats):
-        t0 = clock()
-        fn()
-        times.append(clock() - t0)
-    return float(np.median(times))
 
 
 # ------------------------------------------------------------------------------------------
@@ -313,7 +302,7 @@ def main() -> None:
         ref_stamp[0] += 50_000_000
         reference_add(ref_mapper, frame, sensor_to_base, base, ref_stamp[0] * 1e-9)
 
-    ref_ms = 1e3 * median_time(ref_call, max(3, args.repeats // 3), time.thread_time)
+    ref_ms = 1e3 * median_time(ref_call, max(3, args.repeats // 3), clock=time.thread_time)
     print(
         f"  {'add_point_cloud (all stages)':34s} {wall_total:8.2f} {cpu_total:8.2f} "
         f"{n / cpu_total / 1e3:10.1f} {ref_ms:11.2f} {ref_ms / cpu_total:7.2f}x"
@@ -343,8 +332,8 @@ def main() -> None:
         m.get(name)[:] = cfg.min_horizontal_variance_value
     m.get("horizontal_variance_xy")[:] = 0.0
     repeats = max(3, args.repeats // 2)
-    fuse_wall = 1e3 * median_time(full.fuse, repeats, time.perf_counter)
-    fuse_cpu = 1e3 * median_time(full.fuse, repeats, time.thread_time)
+    fuse_wall = 1e3 * median_time(full.fuse, repeats)
+    fuse_cpu = 1e3 * median_time(full.fuse, repeats, clock=time.thread_time)
     t0 = time.thread_time()
     ref = reference_fuse(m)
     ref_fuse_ms = 1e3 * (time.thread_time() - t0)
@@ -360,11 +349,11 @@ def main() -> None:
     for name in ("horizontal_variance_x", "horizontal_variance_y"):
         m.get(name)[:] *= 1.0 + 0.2 * rng.random(tuple(m.size))
     m.get("horizontal_variance_xy")[:] = 1e-7 * rng.random(tuple(m.size))
-    own_cpu = 1e3 * median_time(full.fuse, max(3, repeats // 2), time.thread_time)
+    own_cpu = 1e3 * median_time(full.fuse, max(3, repeats // 2), clock=time.thread_time)
     print(f"  {'fuse full map, per-cell ellipses':34s} {'':8s} {own_cpu:8.2f}")
     visibility_line(mapper, stamp[0], repeats)
-    frame_wall = 1e3 * median_time(mapper.fuse, repeats, time.perf_counter)
-    frame_cpu = 1e3 * median_time(mapper.fuse, repeats, time.thread_time)
+    frame_wall = 1e3 * median_time(mapper.fuse, repeats)
+    frame_cpu = 1e3 * median_time(mapper.fuse, repeats, clock=time.thread_time)
     print(f"  {'fuse map after the frames':34s} {frame_wall:8.2f} {frame_cpu:8.2f}")
 
 

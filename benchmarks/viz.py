@@ -7,28 +7,16 @@ colour map for the table lookup.
 
 from __future__ import annotations
 
-import statistics
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from timing import median_time
 
 from gridmap.grid_map import GridMap
 from gridmap.viz import close_recording, log_grid_map, new_recording, set_time
 from gridmap.viz.colormaps import apply_colormap, get_colormap, normalize
 from gridmap.viz.geometry import height_field_mesh
-
-
-def median_time(function: Callable[[], object], repeats: int = 7) -> float:
-    function()  # warm-up (imports, caches)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def loop_mesh(heights: np.ndarray) -> list[tuple[int, int, int]]:
@@ -71,14 +59,18 @@ def main() -> None:
     rows = []
     for n in (100, 200):
         heights, x, y = heights_of(n)
-        fast = median_time(lambda h=heights, x=x, y=y: height_field_mesh(h, x, y, 0.05))
-        reference = median_time(lambda h=heights: loop_mesh(h), repeats=3)
+        fast = median_time(
+            lambda h=heights, x=x, y=y: height_field_mesh(h, x, y, 0.05), 7, warmup=1
+        )
+        reference = median_time(lambda h=heights: loop_mesh(h), 3, warmup=1)
         rows.append((f"height_field_mesh {n}x{n}", fast, n * n / fast, reference / fast, "loop"))
     for n in (200, 500):
         values = np.random.default_rng(1).normal(size=(n, n))
-        fast = median_time(lambda v=values: apply_colormap(v, "turbo", (-2.0, 2.0)))
+        fast = median_time(lambda v=values: apply_colormap(v, "turbo", (-2.0, 2.0)), 7, warmup=1)
         reference = median_time(
-            lambda v=values: get_colormap("turbo")(np.nan_to_num(normalize(v, (-2.0, 2.0))))
+            lambda v=values: get_colormap("turbo")(np.nan_to_num(normalize(v, (-2.0, 2.0)))),
+            7,
+            warmup=1,
         )
         rows.append((f"apply_colormap {n}x{n}", fast, n * n / fast, reference / fast, "interp"))
     with tempfile.TemporaryDirectory() as folder:
@@ -92,7 +84,7 @@ def main() -> None:
                 set_time(rec, stamp[0])
                 log_grid_map(rec, "world/map", m)
 
-            full = median_time(log)
+            full = median_time(log, 7, warmup=1)
             rows.append((f"log_grid_map {n}x{n}, 4 layers", full, n * n / full, None, ""))
         close_recording(rec)
     print(f"{'operation':<34} {'median':>10} {'cells/s':>12} {'speed-up':>9}  reference")
