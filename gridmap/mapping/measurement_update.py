@@ -140,15 +140,14 @@ def measurement_update(
     uniform_band = bool(float(vf.max()) <= params.min_variance)
     thr = float(params.mahalanobis_distance_threshold)
     sensor = np.asarray(sensor_position, dtype=np.float64)
-    flat = {name: layers[name] for name in _KERNEL_LAYERS}
     per_point, touched = scratch.point_buffers(len(cell_idx))
     result = _update_kernel(
         cell_idx,
         zf,
         vf,
         packed,
-        *(flat[name] for name in _KERNEL_LAYERS[:-1]),
-        flat["color"].view(np.uint32),
+        *(layers[name] for name in _KERNEL_LAYERS[:-1]),
+        layers["color"].view(np.uint32),
         scratch.zmax,
         scratch.info,
         scratch.zsum,
